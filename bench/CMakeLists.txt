@@ -1,0 +1,8 @@
+# Google Benchmark micro-benchmarks, one executable per stage (bench_<module>.cpp).
+file(GLOB VINSM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(src ${VINSM_BENCH_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE vinsm benchmark::benchmark vinsm_warnings)
+  target_compile_definitions(${name} PRIVATE VINSM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endforeach()

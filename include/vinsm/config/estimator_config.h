@@ -1,0 +1,75 @@
+#pragma once
+
+#include <ostream>
+#include <string>
+
+namespace vinsm {
+
+/// Per-camera front end (feature detection, KLT tracking, outlier rejection).
+/// estimator.yaml section `frontend:`.
+struct FrontendOptions {
+  bool clahe = false;                 ///< contrast-limited histogram equalisation before tracking
+  double min_distance_px = 30.0;      ///< minimum distance between features (detection mask)
+  double quality_level = 0.01;        ///< Shi-Tomasi quality relative to the best corner
+  int klt_window_px = 21;             ///< KLT search window side
+  int klt_pyramid_levels = 3;         ///< pyramid levels above the base image
+  int klt_max_iterations = 30;
+  double klt_epsilon = 0.01;
+  double fb_check_px = 0.5;           ///< max forward-backward KLT error; <= 0 disables the check
+  double ransac_threshold_px = 1.0;   ///< fundamental-matrix RANSAC threshold (pixels at focal f)
+  double ransac_confidence = 0.99;
+  int border_px = 1;                  ///< features closer than this to the border are dropped
+  double stereo_max_epipolar_px = 1.5;///< max distance to the epipolar line for stereo matches
+  double depth_edge_ratio = 0.05;     ///< reject depth if the 3x3 neighbourhood varies more
+};
+
+/// Front-end coordinator: feature allocation (paper eq. 1) and frame priority (eqs. 2-3).
+/// Section `coordinator:`.
+struct CoordinatorOptions {
+  int total_features = 300;           ///< FN, shared by all cameras
+  int min_features_per_camera = 30;   ///< floor per camera so a starved camera can re-detect
+  double priority_k = 20.0;           ///< k in P_t = exp(-k * dt)
+  bool allocation_enabled = true;     ///< false: every camera gets FN / N (ablation)
+  bool priority_enabled = true;       ///< false: every frame is forwarded (ablation)
+  double near_simultaneous_s = 0.003; ///< frames closer than this to a window frame merge
+};
+
+/// Sliding-window back end and solver. Section `backend:`.
+struct BackendOptions {
+  int window_size = 21;                  ///< frames of ALL cameras in the window
+  double keyframe_parallax_deg = 1.25;   ///< mean parallax angle that makes a keyframe
+  int keyframe_min_tracked = 20;         ///< fewer tracked features also make a keyframe
+  int min_observations = 2;              ///< before a feature enters the optimization
+  int max_solver_iterations = 8;
+  double max_solver_time_s = 0.04;
+  int num_threads = 1;                   ///< Ceres threads; 1 in deterministic mode
+  double reprojection_huber_px = 1.0;    ///< robust loss scale, pixels at the camera focal
+  double outlier_reprojection_px = 3.0;  ///< features above this after a solve are removed
+  double imu_noise_scale = 1.0;          ///< multiplies the rig's IMU noise densities
+  bool estimate_extrinsic = false;
+  bool estimate_td = false;
+  double depth_gate_m = 0.3;             ///< depth factors disagreeing more than this are gated
+};
+
+/// All tuning of the estimator (estimator.yaml). Calibration lives in rig.yaml.
+struct EstimatorConfig {
+  FrontendOptions frontend;
+  CoordinatorOptions coordinator;
+  BackendOptions backend;
+  bool sequential = true;  ///< deterministic single-threaded pipeline (Ceres + OpenCV 1 thread)
+  std::string source;      ///< file it was loaded from ("<defaults>" otherwise)
+};
+
+/// Loads estimator.yaml; every key is optional (documented default). Throws vinsm::Error naming
+/// file, key and expectation on unknown keys, wrong types or out-of-range values.
+EstimatorConfig LoadEstimatorConfig(const std::string& path);
+EstimatorConfig ParseEstimatorConfig(const std::string& yaml_text, const std::string& source);
+/// Checks ranges and cross-field rules (e.g. N cameras * floor <= FN needs the rig, see
+/// ValidateAgainstRig). Throws vinsm::Error.
+void ValidateEstimatorConfig(const EstimatorConfig& config);
+/// Rules that need the rig: N * min_features_per_camera <= total_features.
+void ValidateAgainstRig(const EstimatorConfig& config, int num_modules);
+std::string EstimatorConfigToYaml(const EstimatorConfig& config);
+void PrintEstimatorConfig(const EstimatorConfig& config, std::ostream& os);
+
+}  // namespace vinsm

@@ -1,0 +1,1 @@
+target_sources(vinsm PRIVATE diagnostics.cpp geometry.cpp)

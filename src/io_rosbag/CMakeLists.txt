@@ -1,0 +1,1 @@
+# optional ROS 1 bag reader target (vinsm_rosbag)

@@ -1,0 +1,19 @@
+# vinsm_add_test(<name> SOURCES ...): one GoogleTest executable, its cases registered in ctest.
+# Tests find ../shared next to the source tree (VINSM_SHARED_DIR overrides at run time).
+function(vinsm_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE vinsm GTest::gtest GTest::gtest_main vinsm_warnings ${ARG_LIBS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${name} PRIVATE
+    VINSM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    VINSM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+vinsm_add_test(test_core SOURCES core/test_geometry.cpp core/test_diagnostics.cpp)
+foreach(module camera config io eval sim io_rosbag apps)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()
