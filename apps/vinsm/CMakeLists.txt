@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(vinsm_cli main.cpp cmd_eval.cpp cmd_info.cpp)
+add_executable(vinsm_cli main.cpp cmd_eval.cpp cmd_info.cpp cmd_sim.cpp)
 set_target_properties(vinsm_cli PROPERTIES OUTPUT_NAME vinsm)
 target_link_libraries(vinsm_cli PRIVATE vinsm CLI11::CLI11 vinsm_warnings)
 install(TARGETS vinsm_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
