@@ -39,7 +39,7 @@ if(VINSM_SANITIZE)
 endif()
 
 # ---- core library -------------------------------------------------------------------------------
-add_library(vinsm)
+add_library(vinsm STATIC)
 add_library(vinsm::vinsm ALIAS vinsm)
 target_include_directories(vinsm PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -51,7 +51,7 @@ target_include_directories(vinsm SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 set_target_properties(vinsm PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Each pipeline stage adds its own sources (src/<module>/CMakeLists.txt).
-foreach(module core camera config io imu eval sim)
+foreach(module core camera config io imu eval sim frontend coordinator pipeline)
   add_subdirectory(src/${module})
 endforeach()
 

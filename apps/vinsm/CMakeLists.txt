@@ -1,5 +1,8 @@
 find_package(CLI11 REQUIRED)
-add_executable(vinsm_cli main.cpp cmd_eval.cpp cmd_info.cpp cmd_sim.cpp)
+file(GLOB _cmd_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+add_executable(vinsm_cli main.cpp ${_cmd_sources})
 set_target_properties(vinsm_cli PROPERTIES OUTPUT_NAME vinsm)
 target_link_libraries(vinsm_cli PRIVATE vinsm CLI11::CLI11 vinsm_warnings)
 install(TARGETS vinsm_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/plot_trajectory.py
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/vinsm)

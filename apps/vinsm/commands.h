@@ -9,5 +9,6 @@ namespace vinsm::cli {
 void RegisterEval(CLI::App& app, int* exit_code);
 void RegisterInfo(CLI::App& app, int* exit_code);
 void RegisterSim(CLI::App& app, int* exit_code);
+void RegisterTrack(CLI::App& app, int* exit_code);
 
 }  // namespace vinsm::cli

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   vinsm::cli::RegisterEval(app, &exit_code);
   vinsm::cli::RegisterInfo(app, &exit_code);
   vinsm::cli::RegisterSim(app, &exit_code);
+  vinsm::cli::RegisterTrack(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -10,7 +10,7 @@ namespace vinsm {
 struct FrontendOptions {
   bool clahe = false;                 ///< contrast-limited histogram equalisation before tracking
   double min_distance_px = 30.0;      ///< minimum distance between features (detection mask)
-  double quality_level = 0.01;        ///< Shi-Tomasi quality relative to the best corner
+  double quality_level = 0.002;       ///< Shi-Tomasi quality relative to the best corner
   int klt_window_px = 21;             ///< KLT search window side
   int klt_pyramid_levels = 3;         ///< pyramid levels above the base image
   int klt_max_iterations = 30;
@@ -28,10 +28,15 @@ struct FrontendOptions {
 struct CoordinatorOptions {
   int total_features = 300;           ///< FN, shared by all cameras
   int min_features_per_camera = 30;   ///< floor per camera so a starved camera can re-detect
+  /// E: bound of the exploration term (spare corners a camera may add to its demand);
+  /// 0 gives plain eq. 1 with a floor (ablation). See docs/COORDINATOR.md.
+  int exploration_features = 30;
   double priority_k = 20.0;           ///< k in P_t = exp(-k * dt)
+  double priority_dt_tolerance_s = 0.010;  ///< frame intervals must differ by more to decide
+  double max_starvation_s = 0.5;      ///< a regular camera is forwarded at least this often
   bool allocation_enabled = true;     ///< false: every camera gets FN / N (ablation)
   bool priority_enabled = true;       ///< false: every frame is forwarded (ablation)
-  double near_simultaneous_s = 0.003; ///< frames closer than this to a window frame merge
+  double near_simultaneous_s = 0.003; ///< frames closer than this to a window frame attach
 };
 
 /// Sliding-window back end and solver. Section `backend:`.

@@ -1,0 +1,90 @@
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "vinsm/camera/camera_model.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/core/types.h"
+#include "vinsm/frontend/frame_measurement.h"
+
+namespace vinsm {
+
+/// The per-module front end (paper section II-A): Shi-Tomasi detection up to the current budget
+/// with a minimum-distance mask, pyramidal KLT with a forward-backward check, border filtering,
+/// fundamental-matrix RANSAC on undistorted points, persistent ids and normalized-plane
+/// velocities; left-to-right KLT with a right-to-left and epipolar check for stereo modules;
+/// depth lookup with hole and edge rejection for RGB-D modules.
+///
+/// One instance per camera module; not thread-safe (each front-end thread owns its tracker).
+/// Pyramids and point buffers are members reused frame to frame.
+class FeatureTracker {
+ public:
+  /// `module_index` is the module's index in the rig (stored in the output).
+  FeatureTracker(int module_index, const ModuleCalib& calib, const FrontendOptions& options);
+
+  /// Processes one frame with a feature budget fn_i (set by the coordinator). Detection also
+  /// probes for up to `probe` corners beyond the budget and reports how many exist (`spare`)
+  /// without keeping them. Never throws on image content: a black, covered or empty image
+  /// yields zero tracked features, and tracking restarts when texture returns.
+  FrameMeasurement Process(const CameraFrame& frame, int budget, int probe = 0);
+
+  /// Forgets all tracks (e.g. after a long gap); ids keep increasing.
+  void Reset();
+
+  const CameraModel& camera() const { return *camera_; }
+
+ private:
+  struct Track {
+    std::int64_t id;
+    int length;
+    cv::Point2f uv;
+    Eigen::Vector2d xy;       ///< undistorted normalized position in the current frame
+    Eigen::Vector2d prev_xy;  ///< ... and in the previous frame (velocity, RANSAC)
+  };
+
+  void TrackFromPrevious(std::vector<Track>* tracks, int* rejected);
+  void RejectWithRansac(std::vector<Track>* tracks, int* rejected);
+  void CapToBudget(std::vector<Track>* tracks, int budget, int* rejected);
+  void DetectNew(std::vector<Track>* tracks, int budget, int probe, int* detected, int* spare);
+  void MatchStereo(const cv::Mat& right, FrameMeasurement* out);
+  void LookUpDepth(const cv::Mat& depth, FrameMeasurement* out) const;
+  bool Undistort(const cv::Point2f& uv, Eigen::Vector2d* xy) const;
+
+  int module_index_;
+  ModuleCalib calib_;
+  FrontendOptions options_;
+  std::unique_ptr<CameraModel> camera_;
+  std::unique_ptr<CameraModel> camera_right_;
+  Pose3 T_c0_c1_;  ///< right camera -> left camera (stereo)
+  cv::Ptr<cv::CLAHE> clahe_;
+
+  /// Median depth (left camera z, m) of the last frame's stereo matches: where the next
+  /// left-to-right search starts.
+  double stereo_depth_guess_ = 5.0;
+  std::vector<double> depths_;
+
+  std::int64_t next_id_ = 0;
+  std::int64_t prev_t_ns_ = 0;
+  bool has_prev_ = false;
+  std::vector<Track> tracks_;
+
+  // Reused buffers (no per-frame allocation once sizes settle).
+  cv::Mat grey_;
+  cv::Mat grey_right_;
+  std::vector<cv::Mat> prev_pyramid_;
+  std::vector<cv::Mat> cur_pyramid_;
+  std::vector<cv::Mat> right_pyramid_;
+  std::vector<cv::Point2f> pts_a_, pts_b_, pts_c_;
+  std::vector<std::uint8_t> status_, status_back_;
+  std::vector<float> err_;
+  cv::Mat mask_;
+  std::vector<cv::Point2f> corners_;
+};
+
+}  // namespace vinsm

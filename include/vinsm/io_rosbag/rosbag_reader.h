@@ -1,0 +1,79 @@
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "vinsm/config/rig_config.h"
+#include "vinsm/core/diagnostics.h"
+#include "vinsm/io/measurement_source.h"
+#include "vinsm/io/trajectory.h"
+
+// ROS 1 bag input (target vinsm_rosbag). These headers are ROS-free: only the implementation
+// includes ROS headers, so users of vinsm::rosbag need no ROS include paths.
+
+namespace vinsm {
+
+/// One topic of a bag, as listed by `rosbag info`.
+struct RosbagTopic {
+  std::string topic;
+  std::string datatype;  ///< e.g. "sensor_msgs/Image"
+  std::size_t messages = 0;
+};
+
+/// Lists the topics of a bag, sorted by name. Throws vinsm::Error naming the path when the file
+/// is missing or is not a ROS 1 bag.
+std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path);
+
+/// Options of the bag reader.
+struct RosbagReaderOptions {
+  bool colour = false;  ///< deliver BGR images (default: 8-bit grey for the front end)
+  /// Stereo left/right images are partners when their header stamps differ by at most this.
+  double stereo_tolerance_s = 0.001;
+  /// RGB-D colour and depth images are paired by nearest header stamp within this (0.02 s, as
+  /// TUM RGB-D's associate.py, since many RGB-D drivers stamp depth and colour separately).
+  double depth_tolerance_s = 0.02;
+};
+
+/// Streams a ROS 1 bag with the rig's topics: rig.imu.topic (sensor_msgs/Imu) and, per module,
+/// image_topic, image_topic_right (stereo) and depth_topic (RGB-D), each sensor_msgs/Image or
+/// sensor_msgs/CompressedImage (see DecodeImage / DecodeCompressedImage in io/image_decode.h).
+/// Times are header stamps (bag receive times only when a stamp is zero, warned "zero_stamp").
+///
+/// Ordering: bags are ordered by receive time, which differs from the header stamps by each
+/// driver's latency. Opening therefore indexes the rig topics in one pass (the header stamp of
+/// every message, the values of every IMU message; images are read but not kept), sorts the index
+/// by stamp (IMU first at equal stamps, then modules by index) and pairs stereo / depth partners
+/// one-to-one by nearest stamp. Images stay in the bag: Next() reads and decodes only the frame
+/// it delivers, so memory grows with the message count, not with the image data.
+///
+/// Skipped with counted warnings naming bag, topic and 0-based message index on that topic
+/// (kinds): NaN/inf IMU values ("non_finite"); a second message with the same stamp on a topic
+/// ("duplicate_stamp"); frames without stereo / depth partner ("unmatched_stereo" /
+/// "unmatched_depth"); messages that cannot be deserialized ("bad_message"); images that fail to
+/// decode ("unknown_encoding", "wrong_image_type", "bad_image_size", "corrupt_image", found in
+/// Next()); images whose size differs from the rig intrinsics, or depth whose size differs from
+/// its colour image ("wrong_image_size", in Next()). A rig topic absent from the bag is warned
+/// "missing_topic". All warnings are in the source's diagnostics(). SizeHint() is the number of
+/// indexed items (an upper bound when images fail to decode later).
+///
+/// Throws vinsm::Error naming the path when the file is missing or not a bag, when a module lacks
+/// a topic its type needs, when two rig roles share a topic, when a rig topic carries another
+/// message type (or another definition of it), and when none of the rig's topics is in the bag
+/// (the message lists the bag's topics).
+std::unique_ptr<MeasurementSource> OpenRosbagDataset(const std::string& bag_path,
+                                                     const RigConfig& rig,
+                                                     const RosbagReaderOptions& options = {});
+
+/// Reads a trajectory from one topic of geometry_msgs/PoseStamped, PoseWithCovarianceStamped,
+/// TransformStamped or nav_msgs/Odometry, as evo's bag reader does: t = header.stamp in seconds
+/// (sec + nsec / 1e9), the pose as stored (T_frame_child). The result is sorted by stamp (evo keeps
+/// bag order, which is the same for bags recorded by ROS); repeated stamps ("duplicate_stamp"),
+/// non-finite values ("non_finite") and zero quaternions ("bad_quaternion") are skipped with
+/// warnings into `diag` (may be null). Throws vinsm::Error naming the bag when it cannot be
+/// opened, the topic is absent (listing the bag's topics) or has another type.
+Trajectory ReadRosbagPoses(const std::string& bag_path, const std::string& topic,
+                           Diagnostics* diag = nullptr);
+
+}  // namespace vinsm

@@ -1,0 +1,90 @@
+#include "vinsm/pipeline/frontend_stage.h"
+
+#include <cassert>
+
+namespace vinsm {
+namespace {
+
+std::vector<std::unique_ptr<FeatureTracker>> MakeTrackers(const RigConfig& rig,
+                                                          const EstimatorConfig& config) {
+  std::vector<std::unique_ptr<FeatureTracker>> trackers;
+  for (std::size_t i = 0; i < rig.modules.size(); ++i) {
+    trackers.push_back(
+        std::make_unique<FeatureTracker>(static_cast<int>(i), rig.modules[i], config.frontend));
+  }
+  return trackers;
+}
+
+std::vector<double> TimeOffsets(const RigConfig& rig) {
+  std::vector<double> t_d;
+  for (const ModuleCalib& m : rig.modules) t_d.push_back(m.t_d);
+  return t_d;
+}
+
+}  // namespace
+
+SequentialFrontend::SequentialFrontend(const RigConfig& rig, const EstimatorConfig& config)
+    : trackers_(MakeTrackers(rig, config)), coordinator_(config.coordinator, TimeOffsets(rig)) {}
+
+TrackedFrame SequentialFrontend::Process(const CameraFrame& frame) {
+  assert(frame.module >= 0 && frame.module < static_cast<int>(trackers_.size()));
+  TrackedFrame out;
+  out.measurement = trackers_[frame.module]->Process(frame, coordinator_.Budget(frame.module),
+                                                     coordinator_.ProbeCount());
+  out.decision = coordinator_.OnFrame(out.measurement);
+  out.budgets = coordinator_.Budgets();
+  return out;
+}
+
+ParallelFrontend::ParallelFrontend(const RigConfig& rig, const EstimatorConfig& config, Sink sink,
+                                   std::size_t queue_capacity)
+    : trackers_(MakeTrackers(rig, config)),
+      coordinator_(config.coordinator, TimeOffsets(rig)),
+      sink_(std::move(sink)) {
+  for (std::size_t i = 0; i < trackers_.size(); ++i) {
+    queues_.push_back(std::make_unique<BoundedQueue<CameraFrame>>(queue_capacity));
+  }
+  for (std::size_t i = 0; i < trackers_.size(); ++i) {
+    threads_.emplace_back(&ParallelFrontend::Worker, this, static_cast<int>(i));
+  }
+}
+
+ParallelFrontend::~ParallelFrontend() { Finish(); }
+
+void ParallelFrontend::Submit(CameraFrame frame) {
+  assert(frame.module >= 0 && frame.module < static_cast<int>(queues_.size()));
+  queues_[frame.module]->PushOrDropOldest(std::move(frame));
+}
+
+void ParallelFrontend::Finish() {
+  for (auto& q : queues_) q->Shutdown();
+  for (auto& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+}
+
+std::vector<std::size_t> ParallelFrontend::DroppedForOverload() const {
+  std::vector<std::size_t> dropped;
+  for (const auto& q : queues_) dropped.push_back(q->Dropped());
+  return dropped;
+}
+
+void ParallelFrontend::Worker(int module) {
+  while (std::optional<CameraFrame> frame = queues_[module]->Pop()) {
+    int budget;
+    int probe;
+    {
+      std::lock_guard<std::mutex> lock(coordinator_mutex_);
+      budget = coordinator_.Budget(module);
+      probe = coordinator_.ProbeCount();
+    }
+    TrackedFrame out;
+    out.measurement = trackers_[module]->Process(*frame, budget, probe);
+    std::lock_guard<std::mutex> lock(coordinator_mutex_);
+    out.decision = coordinator_.OnFrame(out.measurement);
+    out.budgets = coordinator_.Budgets();
+    sink_(std::move(out));
+  }
+}
+
+}  // namespace vinsm

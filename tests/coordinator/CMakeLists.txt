@@ -1,0 +1,1 @@
+vinsm_add_test(test_coordinator SOURCES test_coordinator.cpp)

@@ -1,0 +1,1 @@
+vinsm_add_test(test_frontend SOURCES test_feature_tracker.cpp test_frontend_euroc.cpp)

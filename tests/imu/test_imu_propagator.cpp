@@ -1,0 +1,46 @@
+#include "vinsm/imu/imu_propagator.h"
+
+#include <gtest/gtest.h>
+
+#include "imu_test_utils.h"
+#include "vinsm/core/geometry.h"
+#include "vinsm/core/time.h"
+#include "vinsm/imu/preintegration.h"
+
+namespace vinsm {
+namespace {
+
+using testing::SmoothTrajectory;
+
+TEST(ImuPropagator, TracksGroundTruthAndAgreesWithPreintegration) {
+  const SmoothTrajectory traj;
+  const Eigen::Vector3d ba(0.1, -0.2, 0.05);
+  const Eigen::Vector3d bg(0.01, -0.01, 0.02);
+  const std::int64_t t0 = SecToNs(1.0);
+  const std::int64_t t1 = SecToNs(1.5);
+  const auto samples = traj.Samples(t0, t1, SecToNs(0.005), ba, bg);
+  ImuPropagator prop;
+  prop.Reset(traj.State(1.0, ba, bg), samples.front());
+  for (const auto& s : samples) prop.Propagate(s);
+  EXPECT_EQ(prop.TimeNs(), t1);
+  const ImuState& end = prop.State();
+  EXPECT_LT((end.p - traj.Position(1.5)).norm(), 1e-3);
+  EXPECT_LT((end.v - traj.Velocity(1.5)).norm(), 2e-3);
+  EXPECT_LT(LogSO3(end.q.conjugate() * traj.Rotation(1.5)).norm(), 1e-2 * testing::kPi / 180.0);
+  EXPECT_EQ((end.ba - ba).norm(), 0.0);
+
+  // Same midpoint rule: identical to predicting with the preintegrated deltas.
+  const Preintegration pre = Preintegration::FromSamples(samples, t0, t1, ba, bg, ImuNoise{});
+  const ImuState pred = pre.Predict(traj.State(1.0, ba, bg));
+  EXPECT_LT((end.p - pred.p).norm(), 1e-10);
+  EXPECT_LT((end.v - pred.v).norm(), 1e-10);
+  EXPECT_LT(LogSO3(end.q.conjugate() * pred.q).norm(), 1e-10);
+
+  // A stale sample does not move the state.
+  const ImuState before = prop.State();
+  prop.Propagate(samples[3]);
+  EXPECT_EQ((prop.State().p - before.p).norm(), 0.0);
+}
+
+}  // namespace
+}  // namespace vinsm
