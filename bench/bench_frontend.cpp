@@ -1,9 +1,12 @@
 // Front-end cost per 640x480 frame (detect + track + reject), mono and stereo, 150 features.
 // Images: a multi-scale random texture viewed through a window moving ~2 px per frame.
+#include <string>
+
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "vinsm/core/memory.h"
 #include "vinsm/frontend/feature_tracker.h"
 
 namespace {
@@ -77,4 +80,16 @@ BENCHMARK(BM_FrontendFrame)->Arg(0)->Arg(1)->ArgNames({"stereo"})->Unit(benchmar
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// Measured both ways: glibc's default allocator (faults large buffers in every frame) and the
+// tuning the vinsm executables apply at start-up.
+int main(int argc, char** argv) {
+  bool default_allocator = false;
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--default-allocator") default_allocator = true;
+  }
+  if (!default_allocator) vinsm::TuneAllocatorForLargeBuffers();
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -4,8 +4,10 @@
 
 #include "commands.h"
 #include "vinsm/core/error.h"
+#include "vinsm/core/memory.h"
 
 int main(int argc, char** argv) {
+  vinsm::TuneAllocatorForLargeBuffers();
   CLI::App app{"vinsm: asynchronous multi-camera + IMU visual-inertial odometry"};
   app.require_subcommand(1);
   int exit_code = 0;

@@ -1,0 +1,2 @@
+vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp)
+add_dependencies(test_pipeline vinsm_cli)
