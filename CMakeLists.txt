@@ -15,6 +15,7 @@ option(VINSM_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ON)
 option(VINSM_WITH_ROS "Build the ROS 1 bag reader and node when ROS is found" ON)
 set(VINSM_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
 
+include(GNUInstallDirs)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
@@ -92,7 +93,6 @@ if(VINSM_BUILD_BENCHMARKS)
 endif()
 
 # ---- install + find_package(vinsm) --------------------------------------------------------------
-include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS vinsm EXPORT vinsmTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -54,8 +54,8 @@ void DrawTracks(const CameraFrame& frame, const TrackedFrame& tf, const std::str
   }
   const std::string text = fmt::format("{} fn={} tracked={} {}", module_id, tf.measurement.budget,
                                        tf.measurement.tracked, ToString(tf.decision.action));
-  cv::putText(vis, text, cv::Point(5, 15), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 0),
-              1, cv::LINE_AA);
+  cv::putText(vis, text, cv::Point(5, 15), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 0), 1,
+              cv::LINE_AA);
   cv::imwrite(fmt::format("{}/{}_{}.png", dir, module_id, frame.t_ns), vis);
 }
 
@@ -103,8 +103,8 @@ int RunTrack(const TrackArgs& args) {
   if (config_path.empty() && std::filesystem::exists(args.dataset + "/estimator.yaml")) {
     config_path = args.dataset + "/estimator.yaml";
   }
-  EstimatorConfig config = config_path.empty() ? EstimatorConfig{}
-                                               : LoadEstimatorConfig(config_path);
+  EstimatorConfig config =
+      config_path.empty() ? EstimatorConfig{} : LoadEstimatorConfig(config_path);
   ValidateAgainstRig(config, static_cast<int>(rig.modules.size()));
   if (!args.viz.empty()) std::filesystem::create_directories(args.viz);
   if (config.sequential) cv::setNumThreads(1);
@@ -157,7 +157,8 @@ int RunTrack(const TrackArgs& args) {
     std::sort(s.ms.begin(), s.ms.end());
     const double mean_ms =
         s.ms.empty() ? 0.0 : std::accumulate(s.ms.begin(), s.ms.end(), 0.0) / s.ms.size();
-    const double p95 = s.ms.empty() ? 0.0 : s.ms[static_cast<std::size_t>(0.95 * (s.ms.size() - 1))];
+    const double p95 =
+        s.ms.empty() ? 0.0 : s.ms[static_cast<std::size_t>(0.95 * (s.ms.size() - 1))];
     const double mean_len = s.features_sum > 0 ? s.track_length_sum / s.features_sum : 0.0;
     json.Key(rig.modules[i].id);
     json.BeginObject(true);

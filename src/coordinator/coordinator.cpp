@@ -35,9 +35,12 @@ std::vector<int> RoundPreservingSum(const std::vector<double>& x, int total) {
 
 const char* ToString(FrameAction a) {
   switch (a) {
-    case FrameAction::kInsert: return "insert";
-    case FrameAction::kAttach: return "attach";
-    case FrameAction::kDrop: return "drop";
+    case FrameAction::kInsert:
+      return "insert";
+    case FrameAction::kAttach:
+      return "attach";
+    case FrameAction::kDrop:
+      return "drop";
   }
   return "?";
 }

@@ -81,9 +81,7 @@ Pose3 Pose3::Inverse() const {
   return Pose3(qi, -(qi * p));
 }
 
-Pose3 Pose3::operator*(const Pose3& other) const {
-  return Pose3(q * other.q, q * other.p + p);
-}
+Pose3 Pose3::operator*(const Pose3& other) const { return Pose3(q * other.q, q * other.p + p); }
 
 Pose3 Interpolate(const Pose3& a, const Pose3& b, double alpha) {
   return Pose3(a.q.slerp(alpha, b.q), (1.0 - alpha) * a.p + alpha * b.p);

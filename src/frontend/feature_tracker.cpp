@@ -131,8 +131,8 @@ FrameMeasurement FeatureTracker::Process(const CameraFrame& frame, int budget, i
   std::swap(prev_pyramid_, cur_pyramid_);
   prev_t_ns_ = frame.t_ns;
   has_prev_ = true;
-  out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-               .count();
+  out.ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
 
@@ -144,14 +144,12 @@ void FeatureTracker::TrackFromPrevious(std::vector<Track>* tracks, int* rejected
   for (const Track& tr : *tracks) pts_a_.push_back(tr.uv);
   pts_b_ = pts_a_;
   cv::calcOpticalFlowPyrLK(prev_pyramid_, cur_pyramid_, pts_a_, pts_b_, status_, err_, win,
-                           options_.klt_pyramid_levels, criteria,
-                           cv::OPTFLOW_USE_INITIAL_FLOW);
+                           options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   const bool fb = options_.fb_check_px > 0.0;
   if (fb) {
     pts_c_ = pts_a_;
-    cv::calcOpticalFlowPyrLK(cur_pyramid_, prev_pyramid_, pts_b_, pts_c_, status_back_, err_,
-                             win, options_.klt_pyramid_levels, criteria,
-                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    cv::calcOpticalFlowPyrLK(cur_pyramid_, prev_pyramid_, pts_b_, pts_c_, status_back_, err_, win,
+                             options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   }
   const int w = camera_->width();
   const int h = camera_->height();
@@ -160,7 +158,8 @@ void FeatureTracker::TrackFromPrevious(std::vector<Track>* tracks, int* rejected
     bool ok = status_[k] != 0 && InsideImage(pts_b_[k], w, h, options_.border_px);
     if (ok && fb) {
       const cv::Point2f d = pts_c_[k] - pts_a_[k];
-      ok = status_back_[k] != 0 && d.x * d.x + d.y * d.y <= options_.fb_check_px * options_.fb_check_px;
+      ok = status_back_[k] != 0 &&
+           d.x * d.x + d.y * d.y <= options_.fb_check_px * options_.fb_check_px;
     }
     Eigen::Vector2d xy;
     if (ok) ok = Undistort(pts_b_[k], &xy);

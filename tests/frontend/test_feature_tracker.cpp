@@ -169,10 +169,10 @@ TEST(FeatureTracker, DepthLookupRejectsHolesEdgesAndRange) {
   m.depth.max_m = 5.0;
   const cv::Mat big = Texture(kW + 80, kH + 80, 6);
   CameraFrame f = Frame(Shifted(big, 0, 0), 0.0);
-  f.depth = cv::Mat(kH, kW, CV_16U, cv::Scalar(2000));                // 2 m
-  f.depth(cv::Rect(0, 0, kW / 4, kH)).setTo(0);                        // hole on the left
-  f.depth(cv::Rect(kW / 2, 0, kW / 4, kH)).setTo(3000);                // step edge at kW/2
-  f.depth(cv::Rect(3 * kW / 4, 0, kW / 4, kH)).setTo(9000);            // beyond max range
+  f.depth = cv::Mat(kH, kW, CV_16U, cv::Scalar(2000));       // 2 m
+  f.depth(cv::Rect(0, 0, kW / 4, kH)).setTo(0);              // hole on the left
+  f.depth(cv::Rect(kW / 2, 0, kW / 4, kH)).setTo(3000);      // step edge at kW/2
+  f.depth(cv::Rect(3 * kW / 4, 0, kW / 4, kH)).setTo(9000);  // beyond max range
   FeatureTracker tracker(0, m, FrontendOptions{});
   const FrameMeasurement out = tracker.Process(f, 200);
   EXPECT_GT(out.with_depth, 20);

@@ -86,10 +86,11 @@ TEST(FrontendEuroc, TracksStereoMatchesAndDoesNotDriftAtRest) {
   RecordProperty("stereo_fraction", std::to_string(matched / features));
   RecordProperty("epipolar_under_1px", std::to_string(epi_ok / matched));
   RecordProperty("drift_px_per_frame", std::to_string(drift));
-  std::printf("euroc_micro: frames %zu, min tracked %d, stereo %.1f%%, epipolar<1px %.1f%% "
-              "(mean %.3f px), drift mean %.4f median %.4f p90 %.4f px/frame\n",
-              run.frames.size(), min_tracked, 100.0 * matched / features,
-              100.0 * epi_ok / matched, epi_sum / matched, drift, drift_median, drift_p90);
+  std::printf(
+      "euroc_micro: frames %zu, min tracked %d, stereo %.1f%%, epipolar<1px %.1f%% "
+      "(mean %.3f px), drift mean %.4f median %.4f p90 %.4f px/frame\n",
+      run.frames.size(), min_tracked, 100.0 * matched / features, 100.0 * epi_ok / matched,
+      epi_sum / matched, drift, drift_median, drift_p90);
   // Issue targets: >= 120 tracked (met). Regression floors at what the tracker achieves today
   // (stereo ~51 %, epipolar < 1 px ~94 %, median frame-to-frame motion ~0.12 px); the issue asks
   // for "most" features matched and < 0.1 px drift, which are not reached yet.

@@ -18,8 +18,7 @@ namespace {
 TEST(WallInspection, AllocationFollowsTheViewAndRecovers) {
   const std::string dir = testing::MakeTempDir("wall_inspection");
   const std::string cmd = std::string(VINSM_BINARY_DIR) + "/bin/vinsm sim --scenario " +
-                          "wall_inspection --duration 14 --overwrite --out " + dir +
-                          " > /dev/null";
+                          "wall_inspection --duration 14 --overwrite --out " + dir + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const RigConfig rig = ResolveRigForDataset(dir, "");
   const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <set>
 #include <sstream>
 #include <string>
@@ -221,21 +222,22 @@ TEST(Scenario, EveryPresetLoads) {
 class TinyRun : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string(testing::MakeTempDir("sim_tiny"));
+    dir_ = std::make_unique<std::string>(testing::MakeTempDir("sim_tiny"));
     SimOptions options;
     options.out_dir = *dir_ + "/run1";
     options.threads = 2;
-    report_ = new SimReport(RunSimulation(ParseScenario(kTinyScenario, "tiny.yaml", ""), options));
+    report_ = std::make_unique<SimReport>(
+        RunSimulation(ParseScenario(kTinyScenario, "tiny.yaml", ""), options));
   }
   static void TearDownTestSuite() {
-    delete report_;
-    delete dir_;
+    report_.reset();
+    dir_.reset();
   }
-  static std::string* dir_;
-  static SimReport* report_;
+  static std::unique_ptr<std::string> dir_;
+  static std::unique_ptr<SimReport> report_;
 };
-std::string* TinyRun::dir_ = nullptr;
-SimReport* TinyRun::report_ = nullptr;
+std::unique_ptr<std::string> TinyRun::dir_;
+std::unique_ptr<SimReport> TinyRun::report_;
 
 TEST_F(TinyRun, WritesTheDatasetLayout) {
   const fs::path out = *dir_ + "/run1";

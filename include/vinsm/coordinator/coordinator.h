@@ -20,10 +20,10 @@ const char* ToString(FrameAction a);
 
 struct FrameDecision {
   FrameAction action = FrameAction::kInsert;
-  std::string reason;  ///< "ok", "near_simultaneous", "dominated", "older_than_window", ...
-  double p_f = 0.0;    ///< feature priority fn_i / FN (paper eq. 2)
-  double p_t = 0.0;    ///< time priority exp(-k dt_i) (paper eq. 3)
-  int dominated_by = -1;  ///< module that beat this frame on both priorities (kDrop)
+  std::string reason;        ///< "ok", "near_simultaneous", "dominated", "older_than_window", ...
+  double p_f = 0.0;          ///< feature priority fn_i / FN (paper eq. 2)
+  double p_t = 0.0;          ///< time priority exp(-k dt_i) (paper eq. 3)
+  int dominated_by = -1;     ///< module that beat this frame on both priorities (kDrop)
   double attach_to_t = 0.0;  ///< kAttach: time (s, stamp + t_d) of the state it joins
 };
 
@@ -67,8 +67,8 @@ class Coordinator {
  private:
   struct CameraState {
     bool seen = false;
-    double last_t = 0.0;          ///< time of its latest frame
-    double last_dt = 0.0;         ///< interval between its two latest frames (0: one frame)
+    double last_t = 0.0;   ///< time of its latest frame
+    double last_dt = 0.0;  ///< interval between its two latest frames (0: one frame)
     double last_forwarded_t = -1e300;
     int tracked = 0;
     int spare = 0;

@@ -20,11 +20,11 @@ struct ImuSample {
 /// happened at IMU time t_ns + t_d). Images are 8-bit (grey or BGR); depth is CV_16UC1 in the
 /// module's depth units or CV_32FC1 in metres. Unused images are empty.
 struct CameraFrame {
-  int module = -1;          ///< index into RigConfig::modules
-  std::int64_t t_ns = 0;    ///< camera timestamp
-  cv::Mat image;            ///< left / only image
-  cv::Mat image_right;      ///< stereo modules only
-  cv::Mat depth;            ///< RGB-D modules only
+  int module = -1;        ///< index into RigConfig::modules
+  std::int64_t t_ns = 0;  ///< camera timestamp
+  cv::Mat image;          ///< left / only image
+  cv::Mat image_right;    ///< stereo modules only
+  cv::Mat depth;          ///< RGB-D modules only
 };
 
 }  // namespace vinsm

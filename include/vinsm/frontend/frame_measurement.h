@@ -18,7 +18,7 @@ struct FeatureObservation {
   bool has_right = false;  ///< stereo modules: matched in the right image of the same frame
   Eigen::Vector2d xy_right = Eigen::Vector2d::Zero();
   Eigen::Vector2d uv_right = Eigen::Vector2d::Zero();
-  double depth = 0.0;  ///< RGB-D modules: camera-frame z in metres; <= 0 when invalid
+  double depth = 0.0;    ///< RGB-D modules: camera-frame z in metres; <= 0 when invalid
   int track_length = 1;  ///< number of consecutive frames this feature has been tracked in
 };
 
@@ -27,9 +27,9 @@ struct FrameMeasurement {
   int module = -1;
   std::int64_t t_ns = 0;  ///< camera stamp (without t_d)
   std::vector<FeatureObservation> features;
-  int budget = 0;          ///< fn_i the coordinator allowed when this frame was processed
-  int tracked = 0;         ///< tfn_i: features tracked from the previous frame
-  int detected = 0;        ///< newly detected in this frame
+  int budget = 0;    ///< fn_i the coordinator allowed when this frame was processed
+  int tracked = 0;   ///< tfn_i: features tracked from the previous frame
+  int detected = 0;  ///< newly detected in this frame
   /// Good corners found beyond the budget while probing (bounded by the probe count): how many
   /// more features this view could give. The coordinator's exploration term uses it.
   int spare = 0;
