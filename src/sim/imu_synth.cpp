@@ -3,7 +3,7 @@
 #include <cassert>
 #include <cmath>
 
-#include "sim_streams.h"
+#include "sim_random.h"
 
 namespace vinsm::sim {
 
@@ -35,7 +35,7 @@ void SynthesizeImu(const MotionModel& motion, std::int64_t start_ns, double dura
   const double walk_g = options.bias_walk ? scale * imu.gyro_random_walk * std::sqrt(dt) : 0.0;
   const double walk_a = options.bias_walk ? scale * imu.accel_random_walk * std::sqrt(dt) : 0.0;
 
-  streams::Rng rng(seed);
+  SimRng rng(seed);
   const auto gaussian3 = [&rng]() {
     const double x = rng.Gaussian();
     const double y = rng.Gaussian();

@@ -13,7 +13,8 @@ inline std::uint64_t Mix64(std::uint64_t x) {
   return x ^ (x >> 31);
 }
 
-/// Small deterministic generator (xoshiro256** seeded by SplitMix64) with its own uniform and
+/// The simulator's one random generator (textures, obstacle placement, timing, IMU noise,
+/// extrinsic errors, covered frames): xoshiro256** seeded by SplitMix64, with its own uniform and
 /// Gaussian draws, so simulated data are identical across standard libraries (the std::
 /// distributions are implementation-defined).
 class SimRng {

@@ -12,7 +12,7 @@
 
 #include <fmt/format.h>
 
-#include "sim_streams.h"
+#include "sim_random.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/asl.h"
@@ -82,7 +82,7 @@ struct FrameBuffers {
 };
 
 void FillCovered(const RenderOptions& options, std::uint64_t seed, cv::Mat* image) {
-  streams::Rng rng(seed);
+  SimRng rng(seed);
   for (int r = 0; r < image->rows; ++r) {
     auto* row = image->ptr<std::uint8_t>(r);
     for (int c = 0; c < image->cols; ++c) {
@@ -211,7 +211,7 @@ struct EventRow {
 }  // namespace
 
 std::uint64_t DeriveSeed(std::uint64_t seed, std::uint64_t module, std::uint64_t stream) {
-  return streams::Hash64(streams::Hash64(streams::Hash64(seed) ^ (module + 0x51ed2701ULL)) ^
+  return Mix64(Mix64(Mix64(seed) ^ (module + 0x51ed2701ULL)) ^
                          (stream * 0x2545f4914f6cdd1dULL));
 }
 
@@ -220,7 +220,7 @@ std::vector<FrameTime> GenerateFrameTimes(const CameraTiming& timing, std::int64
   assert(timing.rate_hz > 0.0);
   const double period = 1.0 / (timing.rate_hz * (1.0 + timing.clock_ppm * 1e-6));
   const std::int64_t t_d_ns = SecToNs(timing.true_t_d);
-  streams::Rng rng(seed);
+  SimRng rng(seed);
   std::vector<FrameTime> frames;
   frames.reserve(static_cast<std::size_t>(duration_s / period) + 2);
   for (int k = 0;; ++k) {
@@ -306,7 +306,7 @@ RigConfig GivenRig(const Scenario& scenario) {
         scenario.extrinsic_translation_error_m <= 0.0) {
       continue;
     }
-    streams::Rng rng(DeriveSeed(scenario.seed, m, kSeedExtrinsic));
+    SimRng rng(DeriveSeed(scenario.seed, m, kSeedExtrinsic));
     const auto unit = [&rng]() {
       const double x = rng.Gaussian();
       const double y = rng.Gaussian();
