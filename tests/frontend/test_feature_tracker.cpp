@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "test_images.h"
 #include "vinsm/frontend/feature_tracker.h"
 
 namespace vinsm {
@@ -13,22 +14,7 @@ constexpr int kW = 640;
 constexpr int kH = 480;
 constexpr double kF = 400.0;
 
-// Multi-scale random texture: corners everywhere, no repetition.
-cv::Mat Texture(int w, int h, std::uint64_t seed) {
-  cv::RNG rng(seed);
-  cv::Mat acc = cv::Mat::zeros(h, w, CV_32F);
-  for (double sigma : {1.5, 4.0, 10.0}) {
-    cv::Mat n(h, w, CV_32F);
-    rng.fill(n, cv::RNG::NORMAL, 0.0, 1.0);
-    cv::GaussianBlur(n, n, cv::Size(0, 0), sigma);
-    cv::normalize(n, n, -1.0, 1.0, cv::NORM_MINMAX);
-    acc += n;
-  }
-  cv::Mat out;
-  cv::normalize(acc, acc, 20.0, 235.0, cv::NORM_MINMAX);
-  acc.convertTo(out, CV_8U);
-  return out;
-}
+cv::Mat Texture(int w, int h, std::uint64_t seed) { return testing::RandomTexture(w, h, seed); }
 
 // A view of `big` shifted by (dx, dy) pixels (sub-pixel, bilinear).
 cv::Mat Shifted(const cv::Mat& big, double dx, double dy) {

@@ -1,2 +1,2 @@
-vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp)
+vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp test_parallel_frontend.cpp)
 add_dependencies(test_pipeline vinsm_cli)
