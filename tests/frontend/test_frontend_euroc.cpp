@@ -56,12 +56,18 @@ TEST(FrontendEuroc, TracksStereoMatchesAndDoesNotDriftAtRest) {
   std::vector<double> drifts;
   int drift_n = 0;
   std::map<std::int64_t, Eigen::Vector2d> prev;
+  // Net displacement of each track from its first observation: jitter averages out, a drifting
+  // tracker (or a moving vehicle) does not.
+  std::map<std::int64_t, std::pair<Eigen::Vector2d, int>> first_seen;
+  std::map<std::int64_t, std::pair<Eigen::Vector2d, int>> last_seen;
   for (std::size_t k = 0; k < run.frames.size(); ++k) {
     const FrameMeasurement& fm = run.frames[k].measurement;
     if (k > 0) min_tracked = std::min(min_tracked, fm.tracked);
     std::map<std::int64_t, Eigen::Vector2d> cur;
     for (const FeatureObservation& o : fm.features) {
       cur[o.id] = o.uv;
+      first_seen.emplace(o.id, std::make_pair(o.uv, static_cast<int>(k)));
+      last_seen[o.id] = std::make_pair(o.uv, static_cast<int>(k));
       auto it = prev.find(o.id);
       if (it != prev.end()) {
         drift_sum += (o.uv - it->second).norm();
@@ -80,6 +86,14 @@ TEST(FrontendEuroc, TracksStereoMatchesAndDoesNotDriftAtRest) {
   }
   const double drift = drift_sum / std::max(1, drift_n);
   std::sort(drifts.begin(), drifts.end());
+  std::vector<double> net;
+  for (const auto& [id, first] : first_seen) {
+    const auto& last = last_seen.at(id);
+    const int frames = last.second - first.second;
+    if (frames >= 10) net.push_back((last.first - first.first).norm() / frames);
+  }
+  std::sort(net.begin(), net.end());
+  const double net_median = net.empty() ? 0.0 : net[net.size() / 2];
   const double drift_median = drifts.empty() ? 0.0 : drifts[drifts.size() / 2];
   const double drift_p90 = drifts.empty() ? 0.0 : drifts[drifts.size() * 9 / 10];
   RecordProperty("min_tracked", min_tracked);
@@ -88,16 +102,19 @@ TEST(FrontendEuroc, TracksStereoMatchesAndDoesNotDriftAtRest) {
   RecordProperty("drift_px_per_frame", std::to_string(drift));
   std::printf(
       "euroc_micro: frames %zu, min tracked %d, stereo %.1f%%, epipolar<1px %.1f%% "
-      "(mean %.3f px), drift mean %.4f median %.4f p90 %.4f px/frame\n",
+      "(mean %.3f px), drift mean %.4f median %.4f p90 %.4f px/frame; net track drift median %.4f "
+      "px/frame over %zu tracks\n",
       run.frames.size(), min_tracked, 100.0 * matched / features, 100.0 * epi_ok / matched,
-      epi_sum / matched, drift, drift_median, drift_p90);
-  // Issue targets: >= 120 tracked (met). Regression floors at what the tracker achieves today
-  // (stereo ~51 %, epipolar < 1 px ~94 %, median frame-to-frame motion ~0.12 px); the issue asks
-  // for "most" features matched and < 0.1 px drift, which are not reached yet.
+      epi_sum / matched, drift, drift_median, drift_p90, net_median, net.size());
+  // Issue targets: >= 120 tracked and drift at rest < 0.1 px per frame (net displacement of a
+  // track from its first observation; frame-to-frame jitter is ~0.12 px median and averages
+  // out). Stereo: regression floors at what the tracker achieves today (~51 % matched, ~94 %
+  // of those under 1 px epipolar error); the issue asks for "most" features, not reached yet.
   EXPECT_GE(min_tracked, 120);
+  EXPECT_LT(net_median, 0.1);
+  EXPECT_LT(drift_median, 0.15);
   EXPECT_GE(matched / features, 0.45);
   EXPECT_GE(epi_ok / matched, 0.90);
-  EXPECT_LT(drift_median, 0.15);
 }
 
 TEST(FrontendEuroc, SequentialModeIsDeterministic) {
