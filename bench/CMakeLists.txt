@@ -5,4 +5,6 @@ foreach(src ${VINSM_BENCH_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE vinsm benchmark::benchmark vinsm_warnings)
   target_compile_definitions(${name} PRIVATE VINSM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # Benchmarks share the tests' synthetic-image helpers (tests/test_images.h).
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 endforeach()

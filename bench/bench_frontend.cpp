@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "test_images.h"
 #include "vinsm/core/memory.h"
 #include "vinsm/frontend/feature_tracker.h"
 
@@ -13,22 +14,6 @@ namespace {
 
 constexpr int kW = 640;
 constexpr int kH = 480;
-
-cv::Mat Texture(int w, int h) {
-  cv::RNG rng(7);
-  cv::Mat acc = cv::Mat::zeros(h, w, CV_32F);
-  for (double sigma : {1.5, 4.0, 10.0}) {
-    cv::Mat n(h, w, CV_32F);
-    rng.fill(n, cv::RNG::NORMAL, 0.0, 1.0);
-    cv::GaussianBlur(n, n, cv::Size(0, 0), sigma);
-    cv::normalize(n, n, -1.0, 1.0, cv::NORM_MINMAX);
-    acc += n;
-  }
-  cv::Mat out;
-  cv::normalize(acc, acc, 20.0, 235.0, cv::NORM_MINMAX);
-  acc.convertTo(out, CV_8U);
-  return out;
-}
 
 vinsm::ModuleCalib Calib(bool stereo) {
   vinsm::ModuleCalib m;
@@ -51,7 +36,7 @@ vinsm::ModuleCalib Calib(bool stereo) {
 void BM_FrontendFrame(benchmark::State& state) {
   const bool stereo = state.range(0) != 0;
   cv::setNumThreads(1);
-  const cv::Mat big = Texture(kW + 400, kH + 100);
+  const cv::Mat big = vinsm::testing::RandomTexture(kW + 400, kH + 100, 7);
   // Pre-cut a loop of frames so the benchmark times the front end, not the warps.
   std::vector<cv::Mat> left, right;
   for (int k = 0; k < 64; ++k) {
