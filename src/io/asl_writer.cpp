@@ -129,7 +129,13 @@ void AslWriter::WriteImage(const std::string& folder, std::int64_t t_ns, const c
   impl_->ListImage(folder, t_ns);
   const std::string path =
       (impl_->mav0 / folder / "data" / (std::to_string(t_ns) + ".png")).string();
-  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, impl_->options.png_compression};
+  // zlib's run-length strategy at the fast levels: OpenCV switches to the default (filtered)
+  // strategy as soon as a level is given, which made level 1 three times slower than OpenCV's
+  // own default (level 1 + RLE) for ~2 % smaller files (docs/BENCHMARKS.md, BM_PngEncode).
+  const int level = impl_->options.png_compression;
+  const std::vector<int> params = {
+      cv::IMWRITE_PNG_COMPRESSION, level, cv::IMWRITE_PNG_STRATEGY,
+      level <= 3 ? cv::IMWRITE_PNG_STRATEGY_RLE : cv::IMWRITE_PNG_STRATEGY_DEFAULT};
   bool ok = false;
   try {
     ok = cv::imwrite(path, image, params);
