@@ -2,7 +2,6 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
-#include <map>
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -113,7 +112,6 @@ int RunTrack(const TrackArgs& args) {
   auto source = OpenAslDataset(args.dataset, rig, reader_options);
 
   std::vector<TrackedFrame> results;
-  std::map<std::pair<int, std::int64_t>, CameraFrame> frames_for_viz;
   auto keep = [&](TrackedFrame&& tf) { results.push_back(std::move(tf)); };
   if (args.parallel) {
     ParallelFrontend frontend(rig, config, keep);

@@ -73,8 +73,11 @@ double Coordinator::TimePriority(const CameraState& c) const {
 void Coordinator::Reallocate(double now) {
   const int n = static_cast<int>(cams_.size());
   const int fn = options_.total_features;
+  auto even_split = [n, fn] {
+    return RoundPreservingSum(std::vector<double>(n, static_cast<double>(fn) / n), fn);
+  };
   if (!options_.allocation_enabled) {
-    budgets_ = RoundPreservingSum(std::vector<double>(n, static_cast<double>(fn) / n), fn);
+    budgets_ = even_split();
     return;
   }
   const double floor_share = options_.min_features_per_camera;
@@ -88,7 +91,7 @@ void Coordinator::Reallocate(double now) {
   }
   if (active.empty()) {
     // Nothing is known about any camera (start, or all silent): an even split.
-    budgets_ = RoundPreservingSum(std::vector<double>(n, static_cast<double>(fn) / n), fn);
+    budgets_ = even_split();
     return;
   }
   const double pool = fn - (n - static_cast<int>(active.size())) * floor_share;

@@ -40,7 +40,10 @@ FeatureTracker::FeatureTracker(int module_index, const ModuleCalib& calib,
     : module_index_(module_index),
       calib_(calib),
       options_(options),
-      camera_(MakeCameraModel(calib.cam0, "module " + calib.id + " cam0")) {
+      camera_(MakeCameraModel(calib.cam0, "module " + calib.id + " cam0")),
+      klt_window_(options.klt_window_px, options.klt_window_px),
+      klt_criteria_(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, options.klt_max_iterations,
+                    options.klt_epsilon) {
   if (calib.type == ModuleType::kStereo && calib.cam1 && calib.T_imu_cam1) {
     camera_right_ = MakeCameraModel(*calib.cam1, "module " + calib.id + " cam1");
     T_c0_c1_ = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
@@ -70,24 +73,8 @@ FrameMeasurement FeatureTracker::Process(const CameraFrame& frame, int budget, i
     return out;
   }
 
-  // Grey 8-bit input for detection and KLT.
-  const cv::Mat* grey = &frame.image;
-  if (frame.image.channels() != 1) {
-    cv::cvtColor(frame.image, grey_, cv::COLOR_BGR2GRAY);
-    grey = &grey_;
-  }
-  if (grey->depth() != CV_8U) {
-    grey->convertTo(grey_, CV_8U);
-    grey = &grey_;
-  }
-  if (clahe_) {
-    clahe_->apply(*grey, grey_);
-    grey = &grey_;
-  }
-
-  const cv::Size win(options_.klt_window_px, options_.klt_window_px);
-  const int levels =
-      cv::buildOpticalFlowPyramid(*grey, cur_pyramid_, win, options_.klt_pyramid_levels, true);
+  const int levels = cv::buildOpticalFlowPyramid(PrepareGrey(frame.image, &grey_), cur_pyramid_,
+                                                 klt_window_, options_.klt_pyramid_levels, true);
 
   std::vector<Track> tracks;
   int rejected = 0;
@@ -136,31 +123,52 @@ FrameMeasurement FeatureTracker::Process(const CameraFrame& frame, int budget, i
   return out;
 }
 
+const cv::Mat& FeatureTracker::PrepareGrey(const cv::Mat& image, cv::Mat* buffer) const {
+  const cv::Mat* grey = &image;
+  if (image.channels() != 1) {
+    cv::cvtColor(image, *buffer, cv::COLOR_BGR2GRAY);
+    grey = buffer;
+  }
+  if (grey->depth() != CV_8U) {
+    grey->convertTo(*buffer, CV_8U);
+    grey = buffer;
+  }
+  if (clahe_) {
+    clahe_->apply(*grey, *buffer);
+    grey = buffer;
+  }
+  return *grey;
+}
+
+void FeatureTracker::TrackForwardBackward(const std::vector<cv::Mat>& from,
+                                          const std::vector<cv::Mat>& to, bool backward) {
+  cv::calcOpticalFlowPyrLK(from, to, pts_a_, pts_b_, status_, err_, klt_window_,
+                           options_.klt_pyramid_levels, klt_criteria_,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  if (!backward) return;
+  pts_c_ = pts_a_;
+  cv::calcOpticalFlowPyrLK(to, from, pts_b_, pts_c_, status_back_, err_, klt_window_,
+                           options_.klt_pyramid_levels, klt_criteria_,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+}
+
+bool FeatureTracker::BackTracksWithin(std::size_t k, double max_px) const {
+  const cv::Point2f d = pts_c_[k] - pts_a_[k];
+  return status_back_[k] != 0 && d.x * d.x + d.y * d.y <= max_px * max_px;
+}
+
 void FeatureTracker::TrackFromPrevious(std::vector<Track>* tracks, int* rejected) {
-  const cv::Size win(options_.klt_window_px, options_.klt_window_px);
-  const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
-                                  options_.klt_max_iterations, options_.klt_epsilon);
   pts_a_.clear();
   for (const Track& tr : *tracks) pts_a_.push_back(tr.uv);
   pts_b_ = pts_a_;
-  cv::calcOpticalFlowPyrLK(prev_pyramid_, cur_pyramid_, pts_a_, pts_b_, status_, err_, win,
-                           options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   const bool fb = options_.fb_check_px > 0.0;
-  if (fb) {
-    pts_c_ = pts_a_;
-    cv::calcOpticalFlowPyrLK(cur_pyramid_, prev_pyramid_, pts_b_, pts_c_, status_back_, err_, win,
-                             options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
-  }
+  TrackForwardBackward(prev_pyramid_, cur_pyramid_, fb);
   const int w = camera_->width();
   const int h = camera_->height();
   std::size_t kept = 0;
   for (std::size_t k = 0; k < tracks->size(); ++k) {
     bool ok = status_[k] != 0 && InsideImage(pts_b_[k], w, h, options_.border_px);
-    if (ok && fb) {
-      const cv::Point2f d = pts_c_[k] - pts_a_[k];
-      ok = status_back_[k] != 0 &&
-           d.x * d.x + d.y * d.y <= options_.fb_check_px * options_.fb_check_px;
-    }
+    if (ok && fb) ok = BackTracksWithin(k, options_.fb_check_px);
     Eigen::Vector2d xy;
     if (ok) ok = Undistort(pts_b_[k], &xy);
     if (!ok) {
@@ -259,19 +267,8 @@ void FeatureTracker::DetectNew(std::vector<Track>* tracks, int budget, int probe
 
 void FeatureTracker::MatchStereo(const cv::Mat& right, FrameMeasurement* out) {
   if (out->features.empty()) return;
-  const cv::Mat* grey = &right;
-  if (right.channels() != 1) {
-    cv::cvtColor(right, grey_right_, cv::COLOR_BGR2GRAY);
-    grey = &grey_right_;
-  }
-  if (clahe_) {
-    clahe_->apply(*grey, grey_right_);
-    grey = &grey_right_;
-  }
-  const cv::Size win(options_.klt_window_px, options_.klt_window_px);
-  const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
-                                  options_.klt_max_iterations, options_.klt_epsilon);
-  cv::buildOpticalFlowPyramid(*grey, right_pyramid_, win, options_.klt_pyramid_levels, true);
+  cv::buildOpticalFlowPyramid(PrepareGrey(right, &grey_right_), right_pyramid_, klt_window_,
+                              options_.klt_pyramid_levels, true);
   // Start each search where the point would appear at the typical depth of recent matches:
   // unrectified pairs (EuRoC) have rotation-induced vertical offsets and large disparities
   // that a same-pixel start would often miss.
@@ -289,11 +286,7 @@ void FeatureTracker::MatchStereo(const cv::Mat& right, FrameMeasurement* out) {
       pts_b_.push_back(pts_a_.back());
     }
   }
-  cv::calcOpticalFlowPyrLK(cur_pyramid_, right_pyramid_, pts_a_, pts_b_, status_, err_, win,
-                           options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
-  pts_c_ = pts_a_;
-  cv::calcOpticalFlowPyrLK(right_pyramid_, cur_pyramid_, pts_b_, pts_c_, status_back_, err_, win,
-                           options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
+  TrackForwardBackward(cur_pyramid_, right_pyramid_, true);
   const Eigen::Matrix3d R = T_c0_c1_.R();
   const Eigen::Vector3d t = T_c0_c1_.p;
   const Eigen::Matrix3d E = Skew(t) * R;  // x0^T E x1 = 0
@@ -303,11 +296,10 @@ void FeatureTracker::MatchStereo(const cv::Mat& right, FrameMeasurement* out) {
   const int h = camera_right_->height();
   depths_.clear();
   for (std::size_t k = 0; k < out->features.size(); ++k) {
-    if (!status_[k] || !status_back_[k] || !InsideImage(pts_b_[k], w, h, options_.border_px)) {
+    if (!status_[k] || !InsideImage(pts_b_[k], w, h, options_.border_px) ||
+        !BackTracksWithin(k, fb)) {
       continue;
     }
-    const cv::Point2f d = pts_c_[k] - pts_a_[k];
-    if (d.x * d.x + d.y * d.y > fb * fb) continue;
     Eigen::Vector2d xy1;
     if (!camera_right_->UnprojectToNormalized(Eigen::Vector2d(pts_b_[k].x, pts_b_[k].y), &xy1)) {
       continue;

@@ -14,8 +14,6 @@ constexpr int kW = 640;
 constexpr int kH = 480;
 constexpr double kF = 400.0;
 
-cv::Mat Texture(int w, int h, std::uint64_t seed) { return testing::RandomTexture(w, h, seed); }
-
 // A view of `big` shifted by (dx, dy) pixels (sub-pixel, bilinear).
 cv::Mat Shifted(const cv::Mat& big, double dx, double dy) {
   cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, -dx - 40, 0, 1, -dy - 40);
@@ -46,7 +44,7 @@ CameraFrame Frame(const cv::Mat& img, double t) {
 }
 
 TEST(FeatureTracker, TracksAKnownShiftWithVelocityAndRespectsBudget) {
-  const cv::Mat big = Texture(kW + 80, kH + 80, 1);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 1);
   FeatureTracker tracker(0, Mono(), FrontendOptions{});
   FrameMeasurement first = tracker.Process(Frame(Shifted(big, 0, 0), 0.0), 150);
   EXPECT_EQ(first.tracked, 0);
@@ -76,7 +74,7 @@ TEST(FeatureTracker, TracksAKnownShiftWithVelocityAndRespectsBudget) {
 }
 
 TEST(FeatureTracker, IdsPersistAlongTracks) {
-  const cv::Mat big = Texture(kW + 80, kH + 80, 2);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 2);
   FeatureTracker tracker(0, Mono(), FrontendOptions{});
   const FrameMeasurement a = tracker.Process(Frame(Shifted(big, 0, 0), 0.0), 100);
   const FrameMeasurement b = tracker.Process(Frame(Shifted(big, 1, 1), 0.05), 100);
@@ -94,7 +92,7 @@ TEST(FeatureTracker, IdsPersistAlongTracks) {
 }
 
 TEST(FeatureTracker, ProbeCountsSpareCornersWithoutKeepingThem) {
-  const cv::Mat big = Texture(kW + 80, kH + 80, 3);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 3);
   FeatureTracker tracker(0, Mono(), FrontendOptions{});
   const FrameMeasurement m = tracker.Process(Frame(Shifted(big, 0, 0), 0.0), 50, 30);
   EXPECT_EQ(static_cast<int>(m.features.size()), 50);
@@ -105,7 +103,7 @@ TEST(FeatureTracker, ProbeCountsSpareCornersWithoutKeepingThem) {
 }
 
 TEST(FeatureTracker, CoveredLensGivesZeroAndRecovers) {
-  const cv::Mat big = Texture(kW + 80, kH + 80, 4);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 4);
   FeatureTracker tracker(0, Mono(), FrontendOptions{});
   tracker.Process(Frame(Shifted(big, 0, 0), 0.0), 150);
   // Covered: near-uniform dark image with sensor noise.
@@ -130,7 +128,7 @@ TEST(FeatureTracker, StereoMatchesAFrontoParallelPlane) {
   m.type = ModuleType::kStereo;
   m.cam1 = m.cam0;
   m.T_imu_cam1 = m.T_imu_cam * Pose3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.1, 0, 0));
-  const cv::Mat big = Texture(kW + 80, kH + 80, 5);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 5);
   FeatureTracker tracker(0, m, FrontendOptions{});
   CameraFrame f = Frame(Shifted(big, 0, 0), 0.0);
   f.image_right = Shifted(big, 10.0, 0.0);
@@ -153,7 +151,7 @@ TEST(FeatureTracker, DepthLookupRejectsHolesEdgesAndRange) {
   m.depth.scale = 0.001;
   m.depth.min_m = 0.3;
   m.depth.max_m = 5.0;
-  const cv::Mat big = Texture(kW + 80, kH + 80, 6);
+  const cv::Mat big = testing::RandomTexture(kW + 80, kH + 80, 6);
   CameraFrame f = Frame(Shifted(big, 0, 0), 0.0);
   f.depth = cv::Mat(kH, kW, CV_16U, cv::Scalar(2000));       // 2 m
   f.depth(cv::Rect(0, 0, kW / 4, kH)).setTo(0);              // hole on the left

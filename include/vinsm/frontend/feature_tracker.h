@@ -55,6 +55,14 @@ class FeatureTracker {
   void MatchStereo(const cv::Mat& right, FrameMeasurement* out);
   void LookUpDepth(const cv::Mat& depth, FrameMeasurement* out) const;
   bool Undistort(const cv::Point2f& uv, Eigen::Vector2d* xy) const;
+  /// 8-bit grey (and CLAHE when enabled) view of `image`, using `buffer` when a copy is needed.
+  const cv::Mat& PrepareGrey(const cv::Mat& image, cv::Mat* buffer) const;
+  /// KLT of pts_a_ from `from` to `to` (starting at pts_b_) into pts_b_/status_, and when
+  /// `backward` back again into pts_c_/status_back_.
+  void TrackForwardBackward(const std::vector<cv::Mat>& from, const std::vector<cv::Mat>& to,
+                            bool backward);
+  /// Point k came back (status_back_) to within max_px of where it started.
+  bool BackTracksWithin(std::size_t k, double max_px) const;
 
   int module_index_;
   ModuleCalib calib_;
@@ -63,6 +71,8 @@ class FeatureTracker {
   std::unique_ptr<CameraModel> camera_right_;
   Pose3 T_c0_c1_;  ///< right camera -> left camera (stereo)
   cv::Ptr<cv::CLAHE> clahe_;
+  cv::Size klt_window_;
+  cv::TermCriteria klt_criteria_;
 
   /// Median depth (left camera z, m) of the last frame's stereo matches: where the next
   /// left-to-right search starts.
