@@ -8,6 +8,7 @@ namespace vinsm::cli {
 // stored by a command sets `exit_code` (0 success, 1 runtime failure, 2 usage/config error).
 void RegisterEval(CLI::App& app, int* exit_code);
 void RegisterInfo(CLI::App& app, int* exit_code);
+void RegisterRun(CLI::App& app, int* exit_code);
 void RegisterSim(CLI::App& app, int* exit_code);
 void RegisterTrack(CLI::App& app, int* exit_code);
 

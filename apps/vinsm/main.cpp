@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   vinsm::cli::RegisterEval(app, &exit_code);
   vinsm::cli::RegisterInfo(app, &exit_code);
+  vinsm::cli::RegisterRun(app, &exit_code);
   vinsm::cli::RegisterSim(app, &exit_code);
   vinsm::cli::RegisterTrack(app, &exit_code);
   try {

@@ -79,6 +79,10 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"estimate_extrinsic", &B::estimate_extrinsic, ""},
       {"estimate_td", &B::estimate_td, ""},
       {"depth_gate_m", &B::depth_gate_m, "m"},
+      {"init_min_frames", &B::init_min_frames, "frames"},
+      {"init_min_inliers", &B::init_min_inliers, ""},
+      {"init_accel_bias_sigma", &B::init_accel_bias_sigma, "m/s^2"},
+      {"init_gyro_bias_sigma", &B::init_gyro_bias_sigma, "rad/s"},
   };
   return fields;
 }
@@ -233,6 +237,10 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.Positive("backend.outlier_reprojection_px", b.outlier_reprojection_px);
   check.Positive("backend.imu_noise_scale", b.imu_noise_scale);
   check.Positive("backend.depth_gate_m", b.depth_gate_m);
+  check.AtLeast("backend.init_min_frames", b.init_min_frames, 3);
+  check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);
+  check.Positive("backend.init_accel_bias_sigma", b.init_accel_bias_sigma);
+  check.Positive("backend.init_gyro_bias_sigma", b.init_gyro_bias_sigma);
 }
 
 void ValidateAgainstRig(const EstimatorConfig& config, int num_modules) {

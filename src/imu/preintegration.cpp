@@ -268,7 +268,23 @@ Vector15d Preintegration::Evaluate(const ImuState& si, const ImuState& sj,
 }
 
 Matrix15d Preintegration::SqrtInformation() const {
-  const Eigen::LLT<Matrix15d> cov_llt(covariance_);
+  // Scaled to unit diagonal first: over a few milliseconds the position variances (~dt^3) and
+  // the bias variances (~dt) differ by many orders of magnitude. With D = diag(1 / sqrt(C_ii))
+  // and the correlation matrix Cn = D C D, C^-1 = D Cn^-1 D = (U D)^T (U D) for Cn^-1 = U^T U.
+  // An interval of a single midpoint step has dp and dv driven by the same accelerometer noise
+  // (exactly correlated to first order): Cn is then singular, so its diagonal is inflated by
+  // kCorrelationFloor, bounding the information any direction can carry.
+  constexpr double kCorrelationFloor = 1e-6;
+  const Vector15d diag = covariance_.diagonal();
+  if (!(diag.array() > 0.0).all()) {
+    throw Error("Preintegration over " + std::to_string(sum_dt_) +
+                " s: covariance not positive definite (no IMU step integrated, or zero noise "
+                "densities)");
+  }
+  const Vector15d d = diag.cwiseSqrt().cwiseInverse();
+  const Matrix15d correlation = d.asDiagonal() * covariance_ * d.asDiagonal() +
+                                kCorrelationFloor * Matrix15d::Identity();
+  const Eigen::LLT<Matrix15d> cov_llt(correlation);
   if (cov_llt.info() != Eigen::Success) {
     throw Error("Preintegration over " + std::to_string(sum_dt_) +
                 " s: covariance not positive definite (no IMU step integrated, or zero noise "
@@ -281,7 +297,7 @@ Matrix15d Preintegration::SqrtInformation() const {
     throw Error("Preintegration over " + std::to_string(sum_dt_) +
                 " s: information matrix not positive definite (ill-conditioned covariance)");
   }
-  return info_llt.matrixU();
+  return Matrix15d(info_llt.matrixU()) * d.asDiagonal();
 }
 
 }  // namespace vinsm

@@ -54,6 +54,10 @@ struct BackendOptions {
   bool estimate_extrinsic = false;
   bool estimate_td = false;
   double depth_gate_m = 0.3;             ///< depth factors disagreeing more than this are gated
+  int init_min_frames = 8;               ///< frames of the initializing camera before alignment
+  int init_min_inliers = 15;             ///< PnP inliers per frame pair during initialization
+  double init_accel_bias_sigma = 0.3;    ///< prior on b_a (m/s^2) at initialization
+  double init_gyro_bias_sigma = 0.02;    ///< prior on b_g (rad/s) around the aligned value
 };
 
 /// All tuning of the estimator (estimator.yaml). Calibration lives in rig.yaml.

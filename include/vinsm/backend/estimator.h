@@ -1,0 +1,149 @@
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "vinsm/backend/marginalization.h"
+#include "vinsm/camera/camera_model.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/coordinator/coordinator.h"
+#include "vinsm/frontend/frame_measurement.h"
+#include "vinsm/imu/imu_types.h"
+#include "vinsm/imu/pose_manifold.h"
+#include "vinsm/imu/preintegration.h"
+
+namespace vinsm::backend {
+
+/// The estimate of one window state right after the solve that followed its frame (causal).
+struct FrameEstimate {
+  int module = -1;
+  std::int64_t stamp_ns = 0;  ///< camera stamp of the frame
+  std::int64_t t_ns = 0;      ///< state time on the IMU clock (stamp + t_d)
+  ImuState state;
+};
+
+/// A frame in the window, for inspection (tests, progress).
+struct WindowFrameInfo {
+  int module = -1;
+  std::int64_t t_ns = 0;
+  bool keyframe = false;
+  bool in_prior = false;
+};
+
+/// Back-end counters per module (summary.json `cameras`).
+struct ModuleBackendStats {
+  int frames_inserted = 0;      ///< new window states
+  int frames_attached = 0;      ///< measurements joined to another camera's state
+  int frames_marginalized = 0;  ///< left the window as its oldest frame (Schur complement)
+  int frames_discarded = 0;     ///< dropped as a non-keyframe (visual data discarded)
+};
+
+struct EstimatorStats {
+  int initializations = 0;
+  int resets = 0;
+  std::vector<ModuleBackendStats> modules;
+  std::vector<double> solver_ms;  ///< wall time of every solve (incl. marginalization)
+};
+
+/// Asynchronous multi-camera sliding-window VIO back end (VINS-Multi, Wang et al., sec. II-C;
+/// factors of VINS-Mono / VINS-Fusion). See docs/BACKEND.md.
+///
+/// The window holds frames of ALL camera modules ordered by state time t = stamp + t_d. Each
+/// frame has a pose [p, q] (PoseManifold) and [v, b_a, b_g]; consecutive frames are joined by an
+/// IMU factor whose preintegration is rebuilt from the raw IMU buffer whenever the neighbours
+/// change. Features are keyed by (module, track id), anchored at their first observation in the
+/// window, parameterized by inverse depth. On a new frame of camera i with the window full:
+/// if camera i's last frame is a keyframe (parallax angle to camera i's previous frame at least
+/// keyframe_parallax_deg, or few tracked features), the OLDEST frame is marginalized into the
+/// prior (whichever camera it came from); otherwise camera i's last frame is dropped (its visual
+/// measurements discarded, its IMU interval merged, and, if the prior holds it, marginalized out
+/// of the prior).
+///
+/// Not thread-safe: one thread feeds it. Deterministic when BackendOptions::num_threads == 1.
+class Estimator {
+ public:
+  using OutputCallback = std::function<void(const FrameEstimate&)>;
+
+  /// Throws vinsm::Error for an invalid rig or configuration.
+  Estimator(const RigConfig& rig, const EstimatorConfig& config);
+  ~Estimator();
+  Estimator(const Estimator&) = delete;
+  Estimator& operator=(const Estimator&) = delete;
+
+  /// Called once per processed frame with its state after the solve (only once initialized).
+  void SetOutputCallback(OutputCallback callback) { output_ = std::move(callback); }
+
+  /// IMU samples in time order. Frames wait until the IMU covers their state time.
+  void AddImu(const ImuSample& sample);
+  /// A front-end frame with the coordinator's decision (kDrop frames are only counted).
+  void AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision);
+  /// Processes frames still waiting for IMU data that will never come (end of stream): they
+  /// are discarded, as no IMU factor can reach them.
+  void Finish();
+
+  bool initialized() const { return initialized_; }
+  const EstimatorStats& stats() const { return stats_; }
+  /// The frames of the window in order.
+  std::vector<WindowFrameInfo> Window() const;
+  /// State time (s) of the oldest and newest window frame ({0, 0} when empty).
+  std::pair<double, double> WindowSpan() const;
+  /// Number of features with a depth estimate that entered the last solve.
+  int active_features() const { return last_active_features_; }
+
+ private:
+  struct Frame;
+  struct Feature;
+  struct Observation;
+  struct ModuleState;
+
+  void ProcessFrame(const FrameMeasurement& m, const FrameDecision& d);
+  Frame* InsertFrame(const FrameMeasurement& m);
+  void AddObservations(const FrameMeasurement& m, Frame* frame, double dt_to_state);
+  void EnsureImuIntervals();
+  void PredictState(Frame* frame);
+  bool IsKeyframe(const Frame& frame) const;
+  void SlideWindow(int module, Frame* newest);
+  void MarginalizeOldest();
+  void DropFrame(Frame* frame);
+  void RemoveObservationsOf(const Frame* frame, bool transfer_depth);
+  void TriangulateFeatures();
+  void Solve();
+  void RestoreGauge(const Pose3& oldest_before);
+  void RejectOutliers();
+  bool DetectFailure() const;
+  void Reset();
+  bool TryInitialize();
+  void TrimImuBuffer();
+  void UpdateLinearization();
+  Pose3 CameraPose(const Frame& frame, int module) const;
+  int FrameIndex(const Frame* frame) const;
+
+  RigConfig rig_;
+  EstimatorConfig config_;
+  ImuNoise noise_;
+  Eigen::Vector3d gravity_w_;
+  PoseManifold pose_manifold_;
+  std::vector<std::unique_ptr<ModuleState>> modules_;
+
+  std::vector<ImuSample> imu_;
+  std::deque<std::pair<FrameMeasurement, FrameDecision>> pending_;
+  std::vector<std::unique_ptr<Frame>> window_;  ///< sorted by t_ns
+  std::map<std::pair<int, std::int64_t>, Feature> features_;
+  std::shared_ptr<const MarginalizationPrior> prior_;
+
+  bool initialized_ = false;
+  std::int64_t next_frame_id_ = 0;
+  std::int64_t last_output_t_ns_ = 0;
+  int last_active_features_ = 0;
+  EstimatorStats stats_;
+  OutputCallback output_;
+};
+
+}  // namespace vinsm::backend

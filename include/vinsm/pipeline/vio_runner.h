@@ -1,0 +1,53 @@
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "vinsm/backend/estimator.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/io/measurement_source.h"
+#include "vinsm/io/trajectory.h"
+
+namespace vinsm {
+
+/// Front-end and coordinator counters of one module over a run (summary.json `cameras`).
+struct ModuleRunStats {
+  std::string id;
+  int frames_received = 0;    ///< frames its front end processed
+  int frames_forwarded = 0;   ///< insert or attach decisions of the coordinator
+  int frames_dropped = 0;     ///< dropped by the coordinator's frame priority
+  double features_sum = 0.0;  ///< features tracked, summed over received frames
+  double MeanFeatures() const { return frames_received ? features_sum / frames_received : 0.0; }
+};
+
+struct RunOptions {
+  /// Module indices (into the dataset's rig) to use; empty: all. The others' frames are skipped.
+  std::vector<int> cameras;
+  /// Called after every frame the back end processed, with the estimator (tests, progress).
+  std::function<void(const backend::Estimator&)> after_frame;
+};
+
+struct RunResult {
+  RigConfig rig;  ///< the rig actually used (the selected modules)
+  /// Camera-rate odometry T_w_b, one row per window update, written once (causal).
+  Trajectory trajectory;
+  /// The full state behind every trajectory row (velocity and biases too).
+  std::vector<backend::FrameEstimate> states;
+  std::vector<ModuleRunStats> modules;
+  backend::EstimatorStats backend;
+  double wall_s = 0.0;
+};
+
+/// The rig restricted to `cameras` (indices into rig.modules, in the given order). Throws
+/// vinsm::Error for an index out of range or a repeated index.
+RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras);
+
+/// Runs the whole estimator over a measurement stream in the deterministic sequential mode:
+/// each frame goes through its module's front end with the coordinator's budget, the
+/// coordinator decides, and the back end takes the IMU and the forwarded frames.
+RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const EstimatorConfig& config,
+                 const RunOptions& options = {});
+
+}  // namespace vinsm

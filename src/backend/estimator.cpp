@@ -1,0 +1,860 @@
+#include "vinsm/backend/estimator.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <unordered_set>
+
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <spdlog/spdlog.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+
+#include "vinsm/backend/factors/bias_prior_factor.h"
+#include "vinsm/backend/factors/depth_factor.h"
+#include "vinsm/backend/factors/reprojection_factor.h"
+#include "vinsm/backend/factors/triangulation.h"
+#include "vinsm/backend/initialization.h"
+#include "vinsm/core/error.h"
+#include "vinsm/core/time.h"
+#include "vinsm/imu/imu_factor.h"
+
+namespace vinsm::backend {
+namespace {
+
+// Pixel standard deviation of a feature observation (VINS-Mono's focal / 1.5 weighting).
+constexpr double kSigmaPx = 1.5;
+// Depth range accepted for a triangulated / measured feature (m).
+constexpr double kMinDepth = 0.1;
+constexpr double kMaxDepth = 60.0;
+// Minimum angle between the first and last ray of a multi-view triangulation.
+constexpr double kMinTriangulationAngleRad = 1.0 * M_PI / 180.0;
+// Bias drift from the linearization point that triggers re-integration of an interval.
+constexpr double kRepropagateBa = 0.10;
+constexpr double kRepropagateBg = 0.01;
+// An interval longer than this carries no useful IMU constraint (a camera gap after a reset).
+constexpr double kMaxImuIntervalS = 10.0;
+// Failure detection thresholds (VINS-Mono's failureDetection, relaxed for fast drones).
+constexpr double kMaxSpeed = 30.0;
+constexpr double kMaxAccelBias = 2.5;
+constexpr double kMaxGyroBias = 1.0;
+
+void WritePose(const Pose3& T, double* block) {
+  Eigen::Map<Eigen::Vector3d> p(block);
+  Eigen::Map<Eigen::Quaterniond> q(block + 3);
+  p = T.p;
+  q = T.q;
+}
+
+Pose3 ReadPose(const double* block) {
+  return Pose3(Eigen::Map<const Eigen::Quaterniond>(block + 3),
+               Eigen::Map<const Eigen::Vector3d>(block));
+}
+
+// One residual block with its parameter blocks, owned until the problem / prior is done.
+struct FactorSpec {
+  std::unique_ptr<ceres::CostFunction> cost;
+  const ceres::LossFunction* loss = nullptr;
+  std::vector<double*> blocks;
+  std::vector<const ceres::Manifold*> manifolds;
+};
+
+}  // namespace
+
+struct Estimator::Observation {
+  Frame* frame = nullptr;
+  FeatureObservation f;
+  double td_at_obs = 0.0;
+  double dt_to_state = 0.0;
+
+  TimedObservation Left() const { return TimedObservation::Left(f, td_at_obs, dt_to_state); }
+  TimedObservation Right() const { return TimedObservation::Right(f, td_at_obs, dt_to_state); }
+};
+
+struct Estimator::Feature {
+  int module = -1;
+  std::vector<Observation> obs;  ///< ordered by frame time; obs[0] is the anchor
+  double rho[1] = {0.0};
+  bool has_depth = false;
+  bool active = false;  ///< in the last solve (and in its marginalization, if anchored there)
+};
+
+struct Estimator::Frame {
+  std::int64_t id = 0;
+  int module = -1;
+  std::int64_t stamp_ns = 0;
+  std::int64_t t_ns = 0;  ///< state time on the IMU clock
+  double pose[7] = {0, 0, 0, 0, 0, 0, 1};
+  double speed_bias[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  bool has_state = false;
+  std::unique_ptr<Preintegration> to_next;
+  std::int64_t to_next_t_ns = 0;                   ///< end of to_next
+  std::vector<std::pair<int, std::int64_t>> keys;  ///< features observed in this state
+  /// The frame's own features (its module, not attached ones): id and xy, sorted by id.
+  std::vector<std::pair<std::int64_t, Eigen::Vector2d>> own;
+  int tracked = 0;
+
+  ImuState State() const { return ImuFactor::StateFromBlocks(pose, speed_bias); }
+  void SetState(const ImuState& s) {
+    WritePose(Pose3(s.q, s.p), pose);
+    Eigen::Map<Eigen::Matrix<double, 9, 1>> sb(speed_bias);
+    sb << s.v, s.ba, s.bg;
+    has_state = true;
+  }
+};
+
+struct Estimator::ModuleState {
+  ModuleCalib calib;
+  bool stereo = false;
+  bool rgbd = false;
+  double ext0[7] = {0, 0, 0, 0, 0, 0, 1};
+  double ext1[7] = {0, 0, 0, 0, 0, 0, 1};
+  double td[1] = {0.0};
+  double sqrt_info0 = 1.0;
+  double sqrt_info1 = 1.0;
+  double focal0 = 1.0;
+  std::unique_ptr<ceres::LossFunction> reprojection_loss;
+  std::unique_ptr<ceres::LossFunction> depth_loss;
+
+  Pose3 TLeftRight() const { return ReadPose(ext0).Inverse() * ReadPose(ext1); }
+};
+
+Estimator::Estimator(const RigConfig& rig, const EstimatorConfig& config)
+    : rig_(rig), config_(config) {
+  ValidateRigConfig(rig_);
+  ValidateEstimatorConfig(config_);
+  noise_ = ImuNoise::FromCalib(rig_.imu, config_.backend.imu_noise_scale);
+  gravity_w_ = GravityW(rig_.imu.gravity_magnitude);
+  const double huber = config_.backend.reprojection_huber_px / kSigmaPx;
+  for (const ModuleCalib& calib : rig_.modules) {
+    auto m = std::make_unique<ModuleState>();
+    m->calib = calib;
+    m->stereo = calib.type == ModuleType::kStereo;
+    m->rgbd = calib.type == ModuleType::kRgbd;
+    WritePose(calib.T_imu_cam, m->ext0);
+    if (m->stereo) WritePose(*calib.T_imu_cam1, m->ext1);
+    m->td[0] = calib.t_d;
+    m->focal0 = 0.5 * (calib.cam0.fx + calib.cam0.fy);
+    m->sqrt_info0 = ReprojectionSqrtInformation(m->focal0, kSigmaPx);
+    m->sqrt_info1 =
+        m->stereo ? ReprojectionSqrtInformation(0.5 * (calib.cam1->fx + calib.cam1->fy), kSigmaPx)
+                  : m->sqrt_info0;
+    m->reprojection_loss = std::make_unique<ceres::HuberLoss>(huber);
+    m->depth_loss = std::make_unique<ceres::HuberLoss>(1.0);
+    modules_.push_back(std::move(m));
+  }
+  stats_.modules.resize(rig_.modules.size());
+}
+
+Estimator::~Estimator() = default;
+
+void Estimator::AddImu(const ImuSample& sample) {
+  if (!imu_.empty() && sample.t_ns <= imu_.back().t_ns) return;
+  imu_.push_back(sample);
+  while (!pending_.empty()) {
+    const auto& [m, d] = pending_.front();
+    const std::int64_t t = m.t_ns + SecToNs(modules_[m.module]->td[0]);
+    if (imu_.back().t_ns < t) break;
+    const auto item = std::move(pending_.front());
+    pending_.pop_front();
+    ProcessFrame(item.first, item.second);
+  }
+}
+
+void Estimator::AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision) {
+  if (measurement.module < 0 || measurement.module >= static_cast<int>(modules_.size())) {
+    throw Error("Estimator::AddFrame: module index " + std::to_string(measurement.module) +
+                " is not in the rig (" + std::to_string(modules_.size()) + " modules)");
+  }
+  if (decision.action == FrameAction::kDrop) return;
+  const std::int64_t t = measurement.t_ns + SecToNs(modules_[measurement.module]->td[0]);
+  if (pending_.empty() && !imu_.empty() && imu_.back().t_ns >= t) {
+    ProcessFrame(measurement, decision);
+  } else {
+    pending_.emplace_back(measurement, decision);
+  }
+}
+
+void Estimator::Finish() { pending_.clear(); }
+
+std::vector<WindowFrameInfo> Estimator::Window() const {
+  std::unordered_set<const double*> in_prior;
+  if (prior_) {
+    for (const auto& b : prior_->kept_blocks()) in_prior.insert(b.address);
+  }
+  std::vector<WindowFrameInfo> out;
+  for (const auto& f : window_) {
+    out.push_back({f->module, f->t_ns, IsKeyframe(*f), in_prior.count(f->pose) > 0});
+  }
+  return out;
+}
+
+std::pair<double, double> Estimator::WindowSpan() const {
+  if (window_.empty()) return {0.0, 0.0};
+  return {NsToSec(window_.front()->t_ns), NsToSec(window_.back()->t_ns)};
+}
+
+int Estimator::FrameIndex(const Frame* frame) const {
+  for (std::size_t i = 0; i < window_.size(); ++i) {
+    if (window_[i].get() == frame) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+Pose3 Estimator::CameraPose(const Frame& frame, int module) const {
+  return ReadPose(frame.pose) * ReadPose(modules_[module]->ext0);
+}
+
+void Estimator::ProcessFrame(const FrameMeasurement& m, const FrameDecision& d) {
+  const auto start = std::chrono::steady_clock::now();
+  const ModuleState& mod = *modules_[m.module];
+  const std::int64_t t_ns = m.t_ns + SecToNs(mod.td[0]);
+  if (imu_.empty() || imu_.front().t_ns > t_ns) return;  // before the IMU stream began
+
+  // A frame (nearly) simultaneous with a window state of another camera joins that state:
+  // a separate state a few milliseconds away would only add a stiff, uninformative IMU factor.
+  const std::int64_t attach_ns = SecToNs(std::max(config_.coordinator.near_simultaneous_s, 1e-3));
+  Frame* nearest = nullptr;
+  for (const auto& f : window_) {
+    if (!nearest || std::llabs(f->t_ns - t_ns) < std::llabs(nearest->t_ns - t_ns)) {
+      nearest = f.get();
+    }
+  }
+  const bool attach_requested = d.action == FrameAction::kAttach;
+  const std::int64_t gap = nearest ? std::llabs(nearest->t_ns - t_ns) : attach_ns + 1;
+  if (gap <= attach_ns || (attach_requested && gap <= 2 * attach_ns)) {
+    if (nearest->module == m.module) return;  // duplicate stamp of one camera
+    AddObservations(m, nearest, NsToSec(t_ns - nearest->t_ns));
+    ++stats_.modules[m.module].frames_attached;
+    return;
+  }
+
+  Frame* frame = InsertFrame(m);
+  ++stats_.modules[m.module].frames_inserted;
+  EnsureImuIntervals();
+  if (initialized_) PredictState(frame);
+  AddObservations(m, frame, 0.0);
+
+  if (!initialized_) {
+    if (static_cast<int>(window_.size()) > config_.backend.window_size) {
+      RemoveObservationsOf(window_.front().get(), false);
+      window_.erase(window_.begin());
+    }
+    if (!TryInitialize()) {
+      TrimImuBuffer();
+      return;
+    }
+    ++stats_.initializations;
+  } else {
+    TriangulateFeatures();
+    Solve();
+    RejectOutliers();
+    if (DetectFailure()) {
+      spdlog::warn("estimator failure at t = {:.3f} s: resetting", NsToSec(t_ns));
+      ++stats_.resets;
+      Reset();
+      return;
+    }
+  }
+  if (FrameIndex(frame) < 0) return;  // initialization started after this (late) frame
+  if (frame->t_ns > last_output_t_ns_ && output_) {
+    output_({frame->module, frame->stamp_ns, frame->t_ns, frame->State()});
+  }
+  last_output_t_ns_ = std::max(last_output_t_ns_, frame->t_ns);
+  SlideWindow(m.module, frame);
+  UpdateLinearization();
+  TrimImuBuffer();
+  stats_.solver_ms.push_back(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+}
+
+Estimator::Frame* Estimator::InsertFrame(const FrameMeasurement& m) {
+  auto frame = std::make_unique<Frame>();
+  frame->id = next_frame_id_++;
+  frame->module = m.module;
+  frame->stamp_ns = m.t_ns;
+  frame->t_ns = m.t_ns + SecToNs(modules_[m.module]->td[0]);
+  frame->tracked = m.tracked;
+  frame->own.reserve(m.features.size());
+  for (const FeatureObservation& f : m.features) frame->own.emplace_back(f.id, f.xy);
+  std::sort(frame->own.begin(), frame->own.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  const auto pos =
+      std::upper_bound(window_.begin(), window_.end(), frame->t_ns,
+                       [](std::int64_t t, const std::unique_ptr<Frame>& f) { return t < f->t_ns; });
+  Frame* raw = frame.get();
+  window_.insert(pos, std::move(frame));
+  return raw;
+}
+
+void Estimator::AddObservations(const FrameMeasurement& m, Frame* frame, double dt_to_state) {
+  const double td = modules_[m.module]->td[0];
+  for (const FeatureObservation& f : m.features) {
+    const std::pair<int, std::int64_t> key(m.module, f.id);
+    Feature& feature = features_[key];
+    feature.module = m.module;
+    auto& obs = feature.obs;
+    if (std::any_of(obs.begin(), obs.end(), [&](const Observation& o) { return o.frame == frame; }))
+      continue;
+    const auto pos =
+        std::upper_bound(obs.begin(), obs.end(), frame->t_ns,
+                         [](std::int64_t t, const Observation& o) { return t < o.frame->t_ns; });
+    if (pos == obs.begin() && !obs.empty()) feature.has_depth = false;  // new anchor
+    obs.insert(pos, Observation{frame, f, td, dt_to_state});
+    frame->keys.push_back(key);
+  }
+}
+
+void Estimator::EnsureImuIntervals() {
+  for (std::size_t i = 0; i + 1 < window_.size(); ++i) {
+    Frame& a = *window_[i];
+    const Frame& b = *window_[i + 1];
+    if (a.to_next && a.to_next_t_ns == b.t_ns) continue;
+    const Eigen::Map<const Eigen::Vector3d> ba(a.speed_bias + 3), bg(a.speed_bias + 6);
+    a.to_next = std::make_unique<Preintegration>(
+        Preintegration::FromSamples(imu_, a.t_ns, b.t_ns, ba, bg, noise_, gravity_w_));
+    a.to_next_t_ns = b.t_ns;
+  }
+  if (!window_.empty()) window_.back()->to_next.reset();
+}
+
+void Estimator::PredictState(Frame* frame) {
+  const int i = FrameIndex(frame);
+  if (i > 0) {
+    const Frame& prev = *window_[i - 1];
+    frame->SetState(prev.to_next->Predict(prev.State()));
+  } else if (window_.size() > 1) {
+    // Inserted before every other state (late frame): start from its successor.
+    frame->SetState(window_[1]->State());
+  }
+}
+
+bool Estimator::IsKeyframe(const Frame& frame) const {
+  const Frame* prev = nullptr;
+  for (const auto& f : window_) {
+    if (f.get() == &frame) break;
+    if (f->module == frame.module) prev = f.get();
+  }
+  if (!prev) return true;
+  // Mean parallax angle of the features both frames tracked; normalized-plane distances are
+  // angles to first order and comparable between cameras of different focal lengths.
+  double sum = 0.0;
+  int common = 0;
+  auto a = frame.own.begin();
+  auto b = prev->own.begin();
+  while (a != frame.own.end() && b != prev->own.end()) {
+    if (a->first < b->first) {
+      ++a;
+    } else if (b->first < a->first) {
+      ++b;
+    } else {
+      sum += (a->second - b->second).norm();
+      ++common;
+      ++a;
+      ++b;
+    }
+  }
+  if (common < config_.backend.keyframe_min_tracked) return true;
+  return std::atan(sum / common) >= config_.backend.keyframe_parallax_deg * M_PI / 180.0;
+}
+
+void Estimator::SlideWindow(int module, Frame* newest) {
+  if (static_cast<int>(window_.size()) <= config_.backend.window_size) return;
+  Frame* last = nullptr;
+  for (const auto& f : window_) {
+    if (f.get() != newest && f->module == module) last = f.get();
+  }
+  if (!last || last == window_.front().get() || IsKeyframe(*last)) {
+    MarginalizeOldest();
+  } else {
+    DropFrame(last);
+  }
+}
+
+namespace {
+
+// Builds every factor of one feature: reprojections into the other observing frames, stereo
+// (right eye at the anchor and at other frames) and depth (gated by disagreement).
+template <class ModuleT, class FeatureT>
+void FeatureFactors(const FeatureT& feature, ModuleT& mod, const PoseManifold* pose_manifold,
+                    double depth_gate_m, std::vector<FactorSpec>* out) {
+  const auto& anchor = feature.obs.front();
+  const TimedObservation a = anchor.Left();
+  double* rho = const_cast<double*>(feature.rho);
+  if (anchor.f.has_right && mod.stereo) {
+    out->push_back({std::make_unique<StereoAnchorFactor>(a, anchor.Right(), mod.sqrt_info1),
+                    mod.reprojection_loss.get(),
+                    {mod.ext0, mod.ext1, rho, mod.td},
+                    {pose_manifold, pose_manifold, nullptr, nullptr}});
+  }
+  if (anchor.f.depth > 0.0 && mod.rgbd &&
+      std::abs(1.0 / feature.rho[0] - anchor.f.depth) < depth_gate_m) {
+    out->push_back(
+        {std::make_unique<DepthAnchorFactor>(anchor.f.depth, mod.calib.depth.noise_sigma_m),
+         mod.depth_loss.get(),
+         {rho},
+         {nullptr}});
+  }
+  double* pose_i = anchor.frame->pose;
+  for (std::size_t k = 1; k < feature.obs.size(); ++k) {
+    const auto& o = feature.obs[k];
+    double* pose_j = o.frame->pose;
+    out->push_back({std::make_unique<ReprojectionFactor>(a, o.Left(), mod.sqrt_info0),
+                    mod.reprojection_loss.get(),
+                    {pose_i, pose_j, mod.ext0, rho, mod.td},
+                    {pose_manifold, pose_manifold, pose_manifold, nullptr, nullptr}});
+    if (o.f.has_right && mod.stereo) {
+      out->push_back(
+          {std::make_unique<StereoReprojectionFactor>(a, o.Right(), mod.sqrt_info1),
+           mod.reprojection_loss.get(),
+           {pose_i, pose_j, mod.ext0, mod.ext1, rho, mod.td},
+           {pose_manifold, pose_manifold, pose_manifold, pose_manifold, nullptr, nullptr}});
+    }
+    if (o.f.depth > 0.0 && mod.rgbd) {
+      PointTransfer t;
+      TransferPoint(pose_i, pose_j, mod.ext0, mod.ext0, feature.rho[0], mod.td[0], a, false, &t);
+      if (std::abs(t.p_target.z() - o.f.depth) < depth_gate_m) {
+        out->push_back({std::make_unique<DepthFactor>(a, o.f.depth, mod.calib.depth.noise_sigma_m),
+                        mod.depth_loss.get(),
+                        {pose_i, pose_j, mod.ext0, rho, mod.td},
+                        {pose_manifold, pose_manifold, pose_manifold, nullptr, nullptr}});
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void Estimator::TriangulateFeatures() {
+  for (auto& [key, feature] : features_) {
+    if (feature.has_depth || feature.obs.empty()) continue;
+    const ModuleState& mod = *modules_[feature.module];
+    const Observation& a = feature.obs.front();
+    std::optional<double> z;
+    if (mod.rgbd && a.f.depth > 0.0) {
+      z = a.f.depth;
+    } else if (mod.stereo && a.f.has_right) {
+      if (auto p = TriangulateStereo(mod.TLeftRight(), a.f.xy, a.f.xy_right, kMinDepth)) {
+        z = p->z();
+      }
+    }
+    if (!z && feature.obs.size() >= 2) {
+      std::vector<BearingObservation> rays;
+      for (const Observation& o : feature.obs) {
+        rays.push_back({CameraPose(*o.frame, feature.module), o.f.xy});
+      }
+      const Eigen::Vector3d d0 = rays.front().T_w_c.q * rays.front().xy.homogeneous();
+      const Eigen::Vector3d d1 = rays.back().T_w_c.q * rays.back().xy.homogeneous();
+      const double angle = std::acos(std::clamp(d0.normalized().dot(d1.normalized()), -1.0, 1.0));
+      if (angle >= kMinTriangulationAngleRad) {
+        if (auto p = TriangulateDlt(rays, kMinDepth)) z = (rays.front().T_w_c.Inverse() * *p).z();
+      }
+    }
+    if (z && *z >= kMinDepth && *z <= kMaxDepth) {
+      feature.rho[0] = 1.0 / *z;
+      feature.has_depth = true;
+    }
+  }
+}
+
+void Estimator::Solve() {
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<FactorSpec> specs;
+  for (const auto& f : window_) {
+    problem.AddParameterBlock(f->pose, 7, &pose_manifold_);
+    problem.AddParameterBlock(f->speed_bias, 9);
+  }
+  for (std::size_t i = 0; i + 1 < window_.size(); ++i) {
+    Frame& a = *window_[i];
+    Frame& b = *window_[i + 1];
+    if (a.to_next->SumDt() > kMaxImuIntervalS) continue;
+    specs.push_back({std::make_unique<ImuFactor>(*a.to_next),
+                     nullptr,
+                     {a.pose, a.speed_bias, b.pose, b.speed_bias},
+                     {}});
+  }
+  last_active_features_ = 0;
+  for (auto& [key, feature] : features_) {
+    feature.active = feature.has_depth &&
+                     static_cast<int>(feature.obs.size()) >= config_.backend.min_observations;
+    if (!feature.active) continue;
+    ++last_active_features_;
+    FeatureFactors(feature, *modules_[feature.module], &pose_manifold_,
+                   config_.backend.depth_gate_m, &specs);
+  }
+  if (prior_) {
+    specs.push_back(
+        {std::make_unique<MarginalizationFactor>(prior_), nullptr, prior_->KeptAddresses(), {}});
+  }
+  for (const FactorSpec& s : specs) {
+    problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks);
+  }
+  for (const auto& mod : modules_) {
+    for (double* ext : {mod->ext0, mod->ext1}) {
+      if (!problem.HasParameterBlock(ext)) continue;
+      problem.SetManifold(ext, &pose_manifold_);
+      if (!config_.backend.estimate_extrinsic) problem.SetParameterBlockConstant(ext);
+    }
+    if (problem.HasParameterBlock(mod->td) && !config_.backend.estimate_td) {
+      problem.SetParameterBlockConstant(mod->td);
+    }
+  }
+
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_SCHUR;
+  options.trust_region_strategy_type = ceres::DOGLEG;
+  options.max_num_iterations = config_.backend.max_solver_iterations;
+  options.max_solver_time_in_seconds = config_.backend.max_solver_time_s;
+  options.num_threads = config_.backend.num_threads;
+  options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  const Pose3 oldest_before = ReadPose(window_.front()->pose);
+  ceres::Solve(options, &problem, &summary);
+  RestoreGauge(oldest_before);
+  if (getenv("VINSM_TMP_DEBUG")) fprintf(stderr, "DBG t=%.3f prior=%d feats=%d %s\n", NsToSec(window_.back()->t_ns), prior_ ? prior_->num_residuals() : -1, last_active_features_, summary.BriefReport().c_str());
+}
+
+void Estimator::RestoreGauge(const Pose3& oldest_before) {
+  // Position and yaw are unobservable in VIO (the cost is invariant to them), so the solver
+  // may move the whole window along them: weak, numerically noisy prior directions are then
+  // the only thing deciding where it goes. Undo that motion (as VINS-Mono does after each
+  // solve) so consecutive outputs share one world frame: a rotation about gravity and a
+  // translation that put the oldest frame back where it was.
+  const Pose3 oldest_after = ReadPose(window_.front()->pose);
+  const Eigen::Vector3d x_before = oldest_before.q * Eigen::Vector3d::UnitX();
+  const Eigen::Vector3d x_after = oldest_after.q * Eigen::Vector3d::UnitX();
+  const double yaw = std::atan2(x_before.y(), x_before.x()) - std::atan2(x_after.y(), x_after.x());
+  const Eigen::Quaterniond R(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+  for (const auto& f : window_) {
+    ImuState s = f->State();
+    s.p = R * (s.p - oldest_after.p) + oldest_before.p;
+    s.q = (R * s.q).normalized();
+    s.v = R * s.v;
+    f->SetState(s);
+  }
+}
+
+void Estimator::RejectOutliers() {
+  const double threshold = config_.backend.outlier_reprojection_px;
+  for (auto it = features_.begin(); it != features_.end();) {
+    Feature& feature = it->second;
+    const ModuleState& mod = *modules_[feature.module];
+    if (feature.has_depth &&
+        (feature.rho[0] <= 1.0 / kMaxDepth || feature.rho[0] > 1.0 / kMinDepth)) {
+      feature.has_depth = false;
+    }
+    if (!feature.active || !feature.has_depth) {
+      ++it;
+      continue;
+    }
+    const TimedObservation a = feature.obs.front().Left();
+    const double* pose_i = feature.obs.front().frame->pose;
+    int bad = 0;
+    for (std::size_t k = 1; k < feature.obs.size(); ++k) {
+      const Observation& o = feature.obs[k];
+      PointTransfer t;
+      TransferPoint(pose_i, o.frame->pose, mod.ext0, mod.ext0, feature.rho[0], mod.td[0], a, false,
+                    &t);
+      const double err =
+          t.p_target.z() <= 0.0
+              ? std::numeric_limits<double>::infinity()
+              : (t.p_target.head<2>() / t.p_target.z() - o.Left().AtStateTime(mod.td[0])).norm() *
+                    mod.focal0;
+      if (err > threshold) ++bad;
+    }
+    // A feature whose reprojection fails in several frames is a wrong track or a wrong depth:
+    // forget its depth so the next solve re-triangulates it from its observations, or removes
+    // it when it keeps failing.
+    if (bad > 0 && 2 * bad >= static_cast<int>(feature.obs.size()) - 1) {
+      it = features_.erase(it);
+      continue;
+    }
+    if (bad > 0) feature.has_depth = false;
+    ++it;
+  }
+}
+
+bool Estimator::DetectFailure() const {
+  for (const auto& f : window_) {
+    const ImuState s = f->State();
+    if (!s.p.allFinite() || !s.v.allFinite() || s.v.norm() > kMaxSpeed ||
+        s.ba.norm() > kMaxAccelBias || s.bg.norm() > kMaxGyroBias) {
+      if (getenv("VINSM_TMP_DEBUG")) fprintf(stderr, "FAIL v=%f ba=%f bg=%f p=%f has=%d\n", s.v.norm(), s.ba.norm(), s.bg.norm(), s.p.norm(), f->has_state);
+      return true;
+    }
+  }
+  return false;
+}
+
+void Estimator::Reset() {
+  window_.clear();
+  features_.clear();
+  prior_.reset();
+  initialized_ = false;
+}
+
+void Estimator::UpdateLinearization() {
+  for (const auto& f : window_) {
+    if (!f->to_next) continue;
+    const Eigen::Map<const Eigen::Vector3d> ba(f->speed_bias + 3), bg(f->speed_bias + 6);
+    if ((ba - f->to_next->LinearizedBa()).norm() > kRepropagateBa ||
+        (bg - f->to_next->LinearizedBg()).norm() > kRepropagateBg) {
+      f->to_next->Repropagate(ba, bg);
+    }
+  }
+}
+
+void Estimator::TrimImuBuffer() {
+  // Keep the samples needed to rebuild any interval of the window (and one before it).
+  const std::int64_t keep_from =
+      window_.empty() ? imu_.back().t_ns - SecToNs(1.0) : window_.front()->t_ns - SecToNs(0.1);
+  const auto first =
+      std::lower_bound(imu_.begin(), imu_.end(), keep_from,
+                       [](const ImuSample& s, std::int64_t t) { return s.t_ns < t; });
+  // Erase in chunks so the buffer is not shifted on every frame.
+  if (first - imu_.begin() > 400) imu_.erase(imu_.begin(), first);
+}
+
+void Estimator::RemoveObservationsOf(const Frame* frame, bool transfer_depth) {
+  for (const auto& key : frame->keys) {
+    auto it = features_.find(key);
+    if (it == features_.end()) continue;
+    Feature& feature = it->second;
+    auto& obs = feature.obs;
+    const auto pos = std::find_if(obs.begin(), obs.end(),
+                                  [&](const Observation& o) { return o.frame == frame; });
+    if (pos == obs.end()) continue;
+    if (pos == obs.begin()) {
+      // The anchor leaves: move the depth into the next observation's camera (same module).
+      if (transfer_depth && feature.has_depth && obs.size() >= 2) {
+        const ModuleState& mod = *modules_[feature.module];
+        PointTransfer t;
+        TransferPoint(obs[0].frame->pose, obs[1].frame->pose, mod.ext0, mod.ext0, feature.rho[0],
+                      mod.td[0], obs[0].Left(), false, &t);
+        if (t.p_target.z() >= kMinDepth && t.p_target.z() <= kMaxDepth) {
+          feature.rho[0] = 1.0 / t.p_target.z();
+        } else {
+          feature.has_depth = false;
+        }
+      } else {
+        feature.has_depth = false;
+      }
+    }
+    obs.erase(pos);
+    if (obs.empty()) features_.erase(it);
+  }
+}
+
+void Estimator::MarginalizeOldest() {
+  Frame* oldest = window_.front().get();
+  Frame* next = window_[1].get();
+  std::vector<FactorSpec> specs;
+  std::vector<const double*> marginalize = {oldest->pose, oldest->speed_bias};
+  if (prior_) {
+    specs.push_back({std::make_unique<MarginalizationFactor>(prior_), nullptr, {}, {}});
+  }
+  if (oldest->to_next->SumDt() <= kMaxImuIntervalS) {
+    specs.push_back({std::make_unique<ImuFactor>(*oldest->to_next),
+                     nullptr,
+                     {oldest->pose, oldest->speed_bias, next->pose, next->speed_bias},
+                     {&pose_manifold_, nullptr, &pose_manifold_, nullptr}});
+  }
+  for (const auto& key : oldest->keys) {
+    const auto it = features_.find(key);
+    if (it == features_.end()) continue;
+    const Feature& feature = it->second;
+    if (!feature.active || !feature.has_depth || feature.obs.front().frame != oldest) continue;
+    FeatureFactors(feature, *modules_[feature.module], &pose_manifold_,
+                   config_.backend.depth_gate_m, &specs);
+    marginalize.push_back(feature.rho);
+  }
+  std::vector<MarginalizationResidual> residuals;
+  for (FactorSpec& s : specs) {
+    if (auto* prior_factor = dynamic_cast<MarginalizationFactor*>(s.cost.get())) {
+      residuals.push_back(prior_factor->AsResidual());
+    } else {
+      residuals.push_back({s.cost.get(), s.loss, s.blocks, s.manifolds});
+    }
+  }
+  try {
+    if (getenv("VINSM_TMP_NOPRIOR")) throw Error("disabled");
+    prior_ = MarginalizationPrior::Build(residuals, marginalize);
+  } catch (const Error& e) {
+    spdlog::warn("marginalization failed ({}); continuing without a prior", e.what());
+    prior_.reset();
+  }
+  ++stats_.modules[oldest->module].frames_marginalized;
+  RemoveObservationsOf(oldest, true);
+  window_.erase(window_.begin());
+}
+
+void Estimator::DropFrame(Frame* frame) {
+  if (prior_) {
+    std::vector<const double*> marginalize;
+    for (const auto& b : prior_->kept_blocks()) {
+      if (b.address == frame->pose || b.address == frame->speed_bias)
+        marginalize.push_back(b.address);
+    }
+    if (!marginalize.empty()) {
+      // The frame is already part of the prior: Schur-complement it out of the prior rather
+      // than deleting information the prior holds about its neighbours.
+      const MarginalizationFactor factor(prior_);
+      const bool everything = marginalize.size() == prior_->kept_blocks().size();
+      try {
+        prior_ =
+            everything ? nullptr : MarginalizationPrior::Build({factor.AsResidual()}, marginalize);
+      } catch (const Error& e) {
+        spdlog::warn("marginalizing a dropped frame out of the prior failed ({})", e.what());
+        prior_.reset();
+      }
+    }
+  }
+  ++stats_.modules[frame->module].frames_discarded;
+  RemoveObservationsOf(frame, true);
+  const int i = FrameIndex(frame);
+  window_.erase(window_.begin() + i);
+  EnsureImuIntervals();
+}
+
+bool Estimator::TryInitialize() {
+  const BackendOptions& opt = config_.backend;
+  // The initializing camera: the stereo / RGB-D module with the most frames in the window.
+  int primary = -1;
+  int best = 0;
+  for (std::size_t m = 0; m < modules_.size(); ++m) {
+    if (!modules_[m]->stereo && !modules_[m]->rgbd) continue;
+    const int n =
+        static_cast<int>(std::count_if(window_.begin(), window_.end(), [&](const auto& f) {
+          return f->module == static_cast<int>(m);
+        }));
+    if (n > best) {
+      best = n;
+      primary = static_cast<int>(m);
+    }
+  }
+  if (primary < 0 || best < opt.init_min_frames) return false;
+  const ModuleState& mod = *modules_[primary];
+  std::vector<Frame*> frames;
+  for (const auto& f : window_) {
+    if (f->module == primary) frames.push_back(f.get());
+  }
+  frames.erase(frames.begin(), frames.end() - opt.init_min_frames);
+
+  // Metric camera poses T_c0_ck by PnP of each frame against the previous frame's stereo /
+  // depth points.
+  const Pose3 T_b_c = ReadPose(mod.ext0);
+  std::vector<Pose3> T_c0_c(frames.size());
+  const double pnp_threshold = 2.0 / mod.focal0;
+  for (std::size_t k = 1; k < frames.size(); ++k) {
+    std::vector<cv::Point3d> points;
+    std::vector<cv::Point2d> pixels;
+    for (const auto& key : frames[k]->keys) {
+      const auto it = features_.find(key);
+      if (it == features_.end() || key.first != primary) continue;
+      const Observation* prev = nullptr;
+      const Observation* cur = nullptr;
+      for (const Observation& o : it->second.obs) {
+        if (o.frame == frames[k - 1]) prev = &o;
+        if (o.frame == frames[k]) cur = &o;
+      }
+      if (!prev || !cur) continue;
+      std::optional<Eigen::Vector3d> p;
+      if (mod.rgbd && prev->f.depth > 0.0) {
+        p = Eigen::Vector3d(prev->f.xy.homogeneous()) * prev->f.depth;
+      } else if (mod.stereo && prev->f.has_right) {
+        p = TriangulateStereo(mod.TLeftRight(), prev->f.xy, prev->f.xy_right, kMinDepth);
+      }
+      if (!p || p->z() > kMaxDepth) continue;
+      const Eigen::Vector3d p0 = T_c0_c[k - 1] * *p;
+      points.emplace_back(p0.x(), p0.y(), p0.z());
+      pixels.emplace_back(cur->f.xy.x(), cur->f.xy.y());
+    }
+    if (static_cast<int>(points.size()) < opt.init_min_inliers) return false;
+    cv::Mat rvec, tvec;
+    std::vector<int> inliers;
+    const bool ok = cv::solvePnPRansac(points, pixels, cv::Mat::eye(3, 3, CV_64F), cv::Mat(), rvec,
+                                       tvec, false, 100, pnp_threshold, 0.99, inliers);
+    if (!ok || static_cast<int>(inliers.size()) < opt.init_min_inliers) return false;
+    cv::Mat R;
+    cv::Rodrigues(rvec, R);
+    Eigen::Matrix3d R_c_c0;
+    Eigen::Vector3d t_c_c0;
+    cv::cv2eigen(R, R_c_c0);
+    cv::cv2eigen(tvec, t_c_c0);
+    T_c0_c[k] = Pose3(Eigen::Quaterniond(R_c_c0), t_c_c0).Inverse();
+  }
+
+  // Preintegrations between consecutive frames of the initializing camera, then gyro bias,
+  // velocities and gravity.
+  std::vector<Preintegration> pre;
+  for (std::size_t k = 0; k + 1 < frames.size(); ++k) {
+    pre.push_back(Preintegration::FromSamples(imu_, frames[k]->t_ns, frames[k + 1]->t_ns,
+                                              Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                              noise_, gravity_w_));
+  }
+  std::vector<AlignmentFrame> align(frames.size());
+  const Pose3 T_c_b = T_b_c.Inverse();
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const Pose3 T_r_b = T_b_c * T_c0_c[k] * T_c_b;
+    align[k] = {T_r_b.q, T_r_b.p, k + 1 < frames.size() ? &pre[k] : nullptr};
+  }
+  const Eigen::Vector3d bg = SolveGyroBias(align);
+  for (Preintegration& p : pre) p.Repropagate(Eigen::Vector3d::Zero(), bg);
+  AlignmentOptions align_options;
+  align_options.gravity_magnitude = rig_.imu.gravity_magnitude;
+  const AlignmentResult result = VisualInertialAlignment(align, bg, align_options);
+  if (!result.ok) {
+    spdlog::debug("initialization: {}", result.failure);
+    return false;
+  }
+  const Eigen::Quaterniond R_w_r = GravityAlignedRotation(result.g_r);
+
+  // States of the initializing frames; frames older than the first are left out, frames of
+  // other cameras in between are predicted by the IMU from their predecessor.
+  while (window_.front().get() != frames.front()) {
+    RemoveObservationsOf(window_.front().get(), false);
+    window_.erase(window_.begin());
+  }
+  for (const auto& f : window_) {
+    f->has_state = false;
+    Eigen::Map<Eigen::Vector3d> ba_f(f->speed_bias + 3), bg_f(f->speed_bias + 6);
+    ba_f.setZero();
+    bg_f = bg;
+    f->to_next.reset();
+  }
+  EnsureImuIntervals();
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    ImuState s;
+    s.q = (R_w_r * align[k].q_r_b).normalized();
+    s.p = R_w_r * align[k].p_r_b;
+    s.v = R_w_r * result.v_r[k];
+    s.bg = bg;
+    frames[k]->SetState(s);
+  }
+  for (const auto& f : window_) {
+    if (!f->has_state) PredictState(f.get());
+  }
+  for (auto& [key, feature] : features_) feature.has_depth = false;
+  // The window's first prior: the biases of its oldest frame.
+  const BiasPriorFactor bias_prior(Eigen::Vector3d::Zero(), bg, opt.init_accel_bias_sigma,
+                                   opt.init_gyro_bias_sigma);
+  prior_ = MarginalizationPrior::Build({{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}},
+                                       {});
+  initialized_ = true;
+  spdlog::info("initialized at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
+               NsToSec(window_.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(), bg.z());
+  TriangulateFeatures();
+  Solve();
+  RejectOutliers();
+  return true;
+}
+
+}  // namespace vinsm::backend
