@@ -26,7 +26,7 @@ coordinator:
   max_starvation_s: 0.5
   allocation_enabled: true
   priority_enabled: true
-  near_simultaneous_s: 0.003
+  near_simultaneous_s: 0.010
 
 backend:
   window_size: 11              # one camera at 20 Hz: VINS-Mono's window of 10 + 1

@@ -6,6 +6,7 @@
 #include <limits>
 #include <optional>
 #include <unordered_set>
+#include <typeinfo>
 
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
@@ -32,10 +33,12 @@ constexpr double kSigmaPx = 1.5;
 constexpr double kMinDepth = 0.1;
 constexpr double kMaxDepth = 60.0;
 // Minimum angle between the first and last ray of a multi-view triangulation.
-constexpr double kMinTriangulationAngleRad = 1.0 * M_PI / 180.0;
+const double kMinTriangulationAngleRad = (getenv("VINSM_TMP_ANG") ? atof(getenv("VINSM_TMP_ANG")) : 1.0) * M_PI / 180.0;
 // Bias drift from the linearization point that triggers re-integration of an interval.
 constexpr double kRepropagateBa = 0.10;
 constexpr double kRepropagateBg = 0.01;
+// States closer than this always share one state (an IMU interval needs a positive length).
+constexpr std::int64_t kMinStateIntervalNs = 1000000;
 // An interval longer than this carries no useful IMU constraint (a camera gap after a reset).
 constexpr double kMaxImuIntervalS = 10.0;
 // Failure detection thresholds (VINS-Mono's failureDetection, relaxed for fast drones).
@@ -156,12 +159,11 @@ void Estimator::AddImu(const ImuSample& sample) {
   if (!imu_.empty() && sample.t_ns <= imu_.back().t_ns) return;
   imu_.push_back(sample);
   while (!pending_.empty()) {
-    const auto& [m, d] = pending_.front();
-    const std::int64_t t = m.t_ns + SecToNs(modules_[m.module]->td[0]);
-    if (imu_.back().t_ns < t) break;
-    const auto item = std::move(pending_.front());
+    const FrameMeasurement& m = pending_.front();
+    if (imu_.back().t_ns < m.t_ns + SecToNs(modules_[m.module]->td[0])) break;
+    const FrameMeasurement item = std::move(pending_.front());
     pending_.pop_front();
-    ProcessFrame(item.first, item.second);
+    ProcessFrame(item);
   }
 }
 
@@ -173,9 +175,9 @@ void Estimator::AddFrame(const FrameMeasurement& measurement, const FrameDecisio
   if (decision.action == FrameAction::kDrop) return;
   const std::int64_t t = measurement.t_ns + SecToNs(modules_[measurement.module]->td[0]);
   if (pending_.empty() && !imu_.empty() && imu_.back().t_ns >= t) {
-    ProcessFrame(measurement, decision);
+    ProcessFrame(measurement);
   } else {
-    pending_.emplace_back(measurement, decision);
+    pending_.push_back(measurement);
   }
 }
 
@@ -209,24 +211,24 @@ Pose3 Estimator::CameraPose(const Frame& frame, int module) const {
   return ReadPose(frame.pose) * ReadPose(modules_[module]->ext0);
 }
 
-void Estimator::ProcessFrame(const FrameMeasurement& m, const FrameDecision& d) {
+void Estimator::ProcessFrame(const FrameMeasurement& m) {
   const auto start = std::chrono::steady_clock::now();
   const ModuleState& mod = *modules_[m.module];
   const std::int64_t t_ns = m.t_ns + SecToNs(mod.td[0]);
   if (imu_.empty() || imu_.front().t_ns > t_ns) return;  // before the IMU stream began
 
-  // A frame (nearly) simultaneous with a window state of another camera joins that state:
-  // a separate state a few milliseconds away would only add a stiff, uninformative IMU factor.
-  const std::int64_t attach_ns = SecToNs(std::max(config_.coordinator.near_simultaneous_s, 1e-3));
+  // A frame (nearly) simultaneous with a window state of another camera joins that state: a
+  // separate state a few milliseconds away would only add an IMU factor of one or two IMU
+  // steps, whose covariance is nearly singular and whose stiffness stalls the solver.
   Frame* nearest = nullptr;
   for (const auto& f : window_) {
     if (!nearest || std::llabs(f->t_ns - t_ns) < std::llabs(nearest->t_ns - t_ns)) {
       nearest = f.get();
     }
   }
-  const bool attach_requested = d.action == FrameAction::kAttach;
-  const std::int64_t gap = nearest ? std::llabs(nearest->t_ns - t_ns) : attach_ns + 1;
-  if (gap <= attach_ns || (attach_requested && gap <= 2 * attach_ns)) {
+  const std::int64_t attach_ns = SecToNs(config_.coordinator.near_simultaneous_s);
+  if (nearest && (std::llabs(nearest->t_ns - t_ns) <= attach_ns ||
+                  std::llabs(nearest->t_ns - t_ns) < kMinStateIntervalNs)) {
     if (nearest->module == m.module) return;  // duplicate stamp of one camera
     AddObservations(m, nearest, NsToSec(t_ns - nearest->t_ns));
     ++stats_.modules[m.module].frames_attached;
@@ -368,7 +370,7 @@ void Estimator::SlideWindow(int module, Frame* newest) {
   for (const auto& f : window_) {
     if (f.get() != newest && f->module == module) last = f.get();
   }
-  if (!last || last == window_.front().get() || IsKeyframe(*last)) {
+  if (!last || last == window_.front().get() || getenv("VINSM_TMP_ALLKF") || IsKeyframe(*last)) {
     MarginalizeOldest();
   } else {
     DropFrame(last);
@@ -494,8 +496,9 @@ void Estimator::Solve() {
     specs.push_back(
         {std::make_unique<MarginalizationFactor>(prior_), nullptr, prior_->KeptAddresses(), {}});
   }
+  std::vector<ceres::ResidualBlockId> dbg_ids;
   for (const FactorSpec& s : specs) {
-    problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks);
+    dbg_ids.push_back(problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks));
   }
   for (const auto& mod : modules_) {
     for (double* ext : {mod->ext0, mod->ext1}) {
@@ -508,6 +511,7 @@ void Estimator::Solve() {
     }
   }
 
+  if (getenv("VINSM_TMP_FIX0")) problem.SetParameterBlockConstant(window_.front()->pose);
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.trust_region_strategy_type = ceres::DOGLEG;
@@ -519,6 +523,18 @@ void Estimator::Solve() {
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
   ceres::Solve(options, &problem, &summary);
   RestoreGauge(oldest_before);
+  if (getenv("VINSM_TMP_DEBUG2")) {
+    std::map<std::string, double> cost_by;
+    for (std::size_t k = 0; k < specs.size(); ++k) {
+      double c = 0; problem.EvaluateResidualBlock(dbg_ids[k], true, &c, nullptr, nullptr);
+      std::string name = typeid(*specs[k].cost).name();
+      if (specs[k].blocks.size() >= 3 && specs[k].blocks.size() <= 6 && name.find("Imu") == std::string::npos) {
+        for (std::size_t m = 0; m < modules_.size(); ++m) for (double* b : specs[k].blocks) if (b == modules_[m]->td) name += "_m" + std::to_string(m);
+      }
+      cost_by[name] += c;
+    }
+    for (auto& [n, c] : cost_by) fprintf(stderr, "  COST %s %.3f\n", n.c_str(), c);
+  }
   if (getenv("VINSM_TMP_DEBUG")) fprintf(stderr, "DBG t=%.3f prior=%d feats=%d %s\n", NsToSec(window_.back()->t_ns), prior_ ? prior_->num_residuals() : -1, last_active_features_, summary.BriefReport().c_str());
 }
 
@@ -740,13 +756,19 @@ bool Estimator::TryInitialize() {
       primary = static_cast<int>(m);
     }
   }
-  if (primary < 0 || best < opt.init_min_frames) return false;
+  // A camera slower than the others may never have init_min_frames frames in a full window.
+  const bool full = static_cast<int>(window_.size()) >= opt.window_size;
+  if (primary < 0 || best < (full ? std::min(opt.init_min_frames, 4) : opt.init_min_frames)) {
+    return false;
+  }
   const ModuleState& mod = *modules_[primary];
   std::vector<Frame*> frames;
   for (const auto& f : window_) {
     if (f->module == primary) frames.push_back(f.get());
   }
-  frames.erase(frames.begin(), frames.end() - opt.init_min_frames);
+  if (static_cast<int>(frames.size()) > opt.init_min_frames) {
+    frames.erase(frames.begin(), frames.end() - opt.init_min_frames);
+  }
 
   // Metric camera poses T_c0_ck by PnP of each frame against the previous frame's stereo /
   // depth points.

@@ -82,7 +82,10 @@ class Estimator {
 
   /// IMU samples in time order. Frames wait until the IMU covers their state time.
   void AddImu(const ImuSample& sample);
-  /// A front-end frame with the coordinator's decision (kDrop frames are only counted).
+  /// A front-end frame with the coordinator's decision: kDrop frames are ignored; the others
+  /// become a new state, or join a window state of another camera closer than
+  /// CoordinatorOptions::near_simultaneous_s (the back end decides, as the state the coordinator
+  /// meant may have left the window).
   void AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision);
   /// Processes frames still waiting for IMU data that will never come (end of stream): they
   /// are discarded, as no IMU factor can reach them.
@@ -103,7 +106,7 @@ class Estimator {
   struct Observation;
   struct ModuleState;
 
-  void ProcessFrame(const FrameMeasurement& m, const FrameDecision& d);
+  void ProcessFrame(const FrameMeasurement& m);
   Frame* InsertFrame(const FrameMeasurement& m);
   void AddObservations(const FrameMeasurement& m, Frame* frame, double dt_to_state);
   void EnsureImuIntervals();
@@ -133,7 +136,7 @@ class Estimator {
   std::vector<std::unique_ptr<ModuleState>> modules_;
 
   std::vector<ImuSample> imu_;
-  std::deque<std::pair<FrameMeasurement, FrameDecision>> pending_;
+  std::deque<FrameMeasurement> pending_;  ///< frames waiting for IMU data
   std::vector<std::unique_ptr<Frame>> window_;  ///< sorted by t_ns
   std::map<std::pair<int, std::int64_t>, Feature> features_;
   std::shared_ptr<const MarginalizationPrior> prior_;

@@ -36,7 +36,7 @@ struct CoordinatorOptions {
   double max_starvation_s = 0.5;      ///< a regular camera is forwarded at least this often
   bool allocation_enabled = true;     ///< false: every camera gets FN / N (ablation)
   bool priority_enabled = true;       ///< false: every frame is forwarded (ablation)
-  double near_simultaneous_s = 0.003; ///< frames closer than this to a window frame attach
+  double near_simultaneous_s = 0.010; ///< frames closer than this to a window frame attach
 };
 
 /// Sliding-window back end and solver. Section `backend:`.
