@@ -6,7 +6,6 @@
 #include <limits>
 #include <optional>
 #include <unordered_set>
-#include <typeinfo>
 
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
@@ -33,7 +32,7 @@ constexpr double kSigmaPx = 1.5;
 constexpr double kMinDepth = 0.1;
 constexpr double kMaxDepth = 60.0;
 // Minimum angle between the first and last ray of a multi-view triangulation.
-const double kMinTriangulationAngleRad = (getenv("VINSM_TMP_ANG") ? atof(getenv("VINSM_TMP_ANG")) : 1.0) * M_PI / 180.0;
+constexpr double kMinTriangulationAngleRad = 1.0 * M_PI / 180.0;
 // Bias drift from the linearization point that triggers re-integration of an interval.
 constexpr double kRepropagateBa = 0.10;
 constexpr double kRepropagateBg = 0.01;
@@ -370,7 +369,7 @@ void Estimator::SlideWindow(int module, Frame* newest) {
   for (const auto& f : window_) {
     if (f.get() != newest && f->module == module) last = f.get();
   }
-  if (!last || last == window_.front().get() || getenv("VINSM_TMP_ALLKF") || IsKeyframe(*last)) {
+  if (!last || last == window_.front().get() || IsKeyframe(*last)) {
     MarginalizeOldest();
   } else {
     DropFrame(last);
@@ -496,9 +495,8 @@ void Estimator::Solve() {
     specs.push_back(
         {std::make_unique<MarginalizationFactor>(prior_), nullptr, prior_->KeptAddresses(), {}});
   }
-  std::vector<ceres::ResidualBlockId> dbg_ids;
   for (const FactorSpec& s : specs) {
-    dbg_ids.push_back(problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks));
+    problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks);
   }
   for (const auto& mod : modules_) {
     for (double* ext : {mod->ext0, mod->ext1}) {
@@ -511,7 +509,6 @@ void Estimator::Solve() {
     }
   }
 
-  if (getenv("VINSM_TMP_FIX0")) problem.SetParameterBlockConstant(window_.front()->pose);
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.trust_region_strategy_type = ceres::DOGLEG;
@@ -523,19 +520,6 @@ void Estimator::Solve() {
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
   ceres::Solve(options, &problem, &summary);
   RestoreGauge(oldest_before);
-  if (getenv("VINSM_TMP_DEBUG2")) {
-    std::map<std::string, double> cost_by;
-    for (std::size_t k = 0; k < specs.size(); ++k) {
-      double c = 0; problem.EvaluateResidualBlock(dbg_ids[k], true, &c, nullptr, nullptr);
-      std::string name = typeid(*specs[k].cost).name();
-      if (specs[k].blocks.size() >= 3 && specs[k].blocks.size() <= 6 && name.find("Imu") == std::string::npos) {
-        for (std::size_t m = 0; m < modules_.size(); ++m) for (double* b : specs[k].blocks) if (b == modules_[m]->td) name += "_m" + std::to_string(m);
-      }
-      cost_by[name] += c;
-    }
-    for (auto& [n, c] : cost_by) fprintf(stderr, "  COST %s %.3f\n", n.c_str(), c);
-  }
-  if (getenv("VINSM_TMP_DEBUG")) fprintf(stderr, "DBG t=%.3f prior=%d feats=%d %s\n", NsToSec(window_.back()->t_ns), prior_ ? prior_->num_residuals() : -1, last_active_features_, summary.BriefReport().c_str());
 }
 
 void Estimator::RestoreGauge(const Pose3& oldest_before) {
@@ -603,7 +587,6 @@ bool Estimator::DetectFailure() const {
     const ImuState s = f->State();
     if (!s.p.allFinite() || !s.v.allFinite() || s.v.norm() > kMaxSpeed ||
         s.ba.norm() > kMaxAccelBias || s.bg.norm() > kMaxGyroBias) {
-      if (getenv("VINSM_TMP_DEBUG")) fprintf(stderr, "FAIL v=%f ba=%f bg=%f p=%f has=%d\n", s.v.norm(), s.ba.norm(), s.bg.norm(), s.p.norm(), f->has_state);
       return true;
     }
   }
@@ -701,7 +684,6 @@ void Estimator::MarginalizeOldest() {
     }
   }
   try {
-    if (getenv("VINSM_TMP_NOPRIOR")) throw Error("disabled");
     prior_ = MarginalizationPrior::Build(residuals, marginalize);
   } catch (const Error& e) {
     spdlog::warn("marginalization failed ({}); continuing without a prior", e.what());
@@ -868,8 +850,8 @@ bool Estimator::TryInitialize() {
   // The window's first prior: the biases of its oldest frame.
   const BiasPriorFactor bias_prior(Eigen::Vector3d::Zero(), bg, opt.init_accel_bias_sigma,
                                    opt.init_gyro_bias_sigma);
-  prior_ = MarginalizationPrior::Build({{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}},
-                                       {});
+  prior_ = MarginalizationPrior::Build(
+      {{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}}, {});
   initialized_ = true;
   spdlog::info("initialized at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
                NsToSec(window_.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(), bg.z());

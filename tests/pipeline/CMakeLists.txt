@@ -1,2 +1,3 @@
-vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp test_parallel_frontend.cpp)
+vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp test_parallel_frontend.cpp
+               test_vio_end_to_end.cpp)
 add_dependencies(test_pipeline vinsm_cli)

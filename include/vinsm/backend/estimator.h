@@ -136,7 +136,7 @@ class Estimator {
   std::vector<std::unique_ptr<ModuleState>> modules_;
 
   std::vector<ImuSample> imu_;
-  std::deque<FrameMeasurement> pending_;  ///< frames waiting for IMU data
+  std::deque<FrameMeasurement> pending_;        ///< frames waiting for IMU data
   std::vector<std::unique_ptr<Frame>> window_;  ///< sorted by t_ns
   std::map<std::pair<int, std::int64_t>, Feature> features_;
   std::shared_ptr<const MarginalizationPrior> prior_;

@@ -1,0 +1,135 @@
+// The whole estimator (front ends, coordinator, sliding window) on rendered images: the CI-sized
+// simulated flight with an accuracy bound that IMU-only dead reckoning from the same start
+// cannot meet, and real EuRoC images at rest.
+#include <algorithm>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "test_data.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/core/time.h"
+#include "vinsm/eval/evaluate.h"
+#include "vinsm/imu/imu_propagator.h"
+#include "vinsm/io/asl.h"
+#include "vinsm/pipeline/vio_runner.h"
+#include "vinsm/sim/scenario.h"
+#include "vinsm/sim/simulator.h"
+
+namespace vinsm {
+namespace {
+
+// Target of the ci_flight scenario (posyaw-aligned ATE, metres); measured 0.010 m.
+constexpr double kCiAteBound = 0.05;
+
+Trajectory GroundTruthTrajectory(const std::string& dir) {
+  Diagnostics diag;
+  Trajectory out;
+  for (const GroundTruthState& s :
+       ReadAslGroundTruth(dir + "/mav0/state_groundtruth_estimate0/data.csv", &diag)) {
+    out.push_back({NsToSec(s.t_ns), s.T_w_b});
+  }
+  return out;
+}
+
+double PosYawAte(const Trajectory& ref, const Trajectory& est) {
+  EvalOptions options;
+  options.alignment = AlignmentType::kPosYaw;
+  return EvaluateTrajectories(ref, est, options).ape.stats.rmse;
+}
+
+// Dead reckoning with the IMU alone from the estimator's first output state (same start, same
+// biases), sampled at the estimator's output times.
+Trajectory ImuOnly(const std::vector<ImuSample>& imu, const backend::FrameEstimate& start,
+                   const Trajectory& at) {
+  ImuPropagator propagator;
+  auto it = std::lower_bound(imu.begin(), imu.end(), start.t_ns,
+                             [](const ImuSample& s, std::int64_t t) { return s.t_ns < t; });
+  propagator.Reset(start.state, *it);
+  Trajectory out;
+  for (const StampedPose& p : at) {
+    const std::int64_t t_ns = SecToNs(p.t);
+    while (it != imu.end() && it->t_ns <= t_ns) propagator.Propagate(*it++);
+    out.push_back({NsToSec(propagator.TimeNs()), Pose3(propagator.State().q, propagator.State().p)});
+  }
+  return out;
+}
+
+TEST(VioEndToEnd, CiFlightMeetsAteBoundThatImuOnlyMisses) {
+  const std::string dir = testing::MakeTempDir("vio_ci_flight");
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  const sim::SimReport report = sim::RunSimulation(sim::LoadScenario("ci_flight"), sim_options);
+  ASSERT_GE(report.duration_s, 30.0);
+
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto source = OpenAslDataset(dir, rig);
+
+  // Window invariants after every frame: time order, and frames of different cameras
+  // interleaved (the asynchronous window of VINS-Multi, not one camera after another).
+  int frames_checked = 0;
+  int max_module_changes = 0;
+  bool ordered = true;
+  RunOptions options;
+  options.after_frame = [&](const backend::Estimator& e) {
+    const std::vector<backend::WindowFrameInfo> window = e.Window();
+    int changes = 0;
+    for (std::size_t i = 1; i < window.size(); ++i) {
+      ordered = ordered && window[i - 1].t_ns < window[i].t_ns;
+      changes += window[i].module != window[i - 1].module;
+    }
+    max_module_changes = std::max(max_module_changes, changes);
+    ++frames_checked;
+  };
+  const RunResult result = RunVio(source.get(), rig, config, options);
+
+  EXPECT_GT(frames_checked, 1000);
+  EXPECT_TRUE(ordered);
+  EXPECT_GT(max_module_changes, static_cast<int>(rig.modules.size()));
+  EXPECT_EQ(result.backend.initializations, 1);
+  EXPECT_EQ(result.backend.resets, 0);
+  ASSERT_GT(result.trajectory.size(), 500u);
+  for (std::size_t i = 1; i < result.trajectory.size(); ++i) {
+    ASSERT_GT(result.trajectory[i].t, result.trajectory[i - 1].t) << "row " << i;
+  }
+  for (std::size_t m = 0; m < rig.modules.size(); ++m) {
+    EXPECT_GT(result.backend.modules[m].frames_marginalized, 0) << rig.modules[m].id;
+  }
+
+  const Trajectory gt = GroundTruthTrajectory(dir);
+  const double ate = PosYawAte(gt, result.trajectory);
+  EXPECT_LT(ate, kCiAteBound);
+
+  Diagnostics diag;
+  const std::vector<ImuSample> imu = ReadAslImu(dir + "/mav0/imu0/data.csv", &diag);
+  const double ate_imu_only = PosYawAte(gt, ImuOnly(imu, result.states.front(), result.trajectory));
+  EXPECT_GT(ate_imu_only, kCiAteBound) << "the bound does not need vision";
+  RecordProperty("ate_m", std::to_string(ate));
+  RecordProperty("ate_imu_only_m", std::to_string(ate_imu_only));
+  std::cout << "ci_flight ATE " << ate << " m, IMU only " << ate_imu_only << " m\n";
+}
+
+TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {
+  VINSM_REQUIRE_SHARED_DATA(data);
+  const std::string dir = data + "/euroc_micro";
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  EstimatorConfig config;
+  auto source = OpenAslDataset(dir, rig);
+  const RunResult result = RunVio(source.get(), rig, config);
+  ASSERT_EQ(result.backend.initializations, 1);
+  EXPECT_EQ(result.backend.resets, 0);
+  ASSERT_GT(result.trajectory.size(), 40u);
+  double drift = 0.0;
+  for (const StampedPose& p : result.trajectory) {
+    drift = std::max(drift, (p.T_w_b.p - result.trajectory.front().T_w_b.p).norm());
+  }
+  EXPECT_LT(drift, 0.02);
+  std::cout << "euroc_micro: " << result.trajectory.size() << " poses, max drift " << drift
+            << " m\n";
+}
+
+}  // namespace
+}  // namespace vinsm
