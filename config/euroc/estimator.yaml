@@ -38,7 +38,11 @@ backend:
   num_threads: 1
   reprojection_huber_px: 1.0
   outlier_reprojection_px: 3.0
-  imu_noise_scale: 1.0
+  imu_noise_scale: 20.0         # in-flight vibration: the datasheet densities x 20 (docs/BACKEND.md)
   estimate_extrinsic: false
   estimate_td: false
   depth_gate_m: 0.3
+  init_min_frames: 8
+  init_min_inliers: 15
+  init_accel_bias_sigma: 0.3
+  init_gyro_bias_sigma: 0.02

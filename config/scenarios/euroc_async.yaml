@@ -65,3 +65,5 @@ render:
 estimator:
   coordinator:
     total_features: 240
+  backend:
+    imu_noise_scale: 20    # real EuRoC IMU in flight: see docs/BACKEND.md

@@ -116,7 +116,8 @@ TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {
   VINSM_REQUIRE_SHARED_DATA(data);
   const std::string dir = data + "/euroc_micro";
   const RigConfig rig = ResolveRigForDataset(dir, "");
-  EstimatorConfig config;
+  const EstimatorConfig config =
+      LoadEstimatorConfig(std::string(VINSM_SOURCE_DIR) + "/config/euroc/estimator.yaml");
   auto source = OpenAslDataset(dir, rig);
   const RunResult result = RunVio(source.get(), rig, config);
   ASSERT_EQ(result.backend.initializations, 1);
