@@ -7,7 +7,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <cstdlib>
 #include <random>
@@ -15,7 +14,6 @@
 #include <vector>
 
 #include <gtest/gtest.h>
-#include <spdlog/spdlog.h>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -283,6 +281,7 @@ EstimatorConfig TestConfig() {
   // Iterations, not wall time, bound every solve: on a loaded 2-core machine the default 40 ms
   // limit would make the result depend on timing.
   config.backend.max_solver_time_s = 10.0;
+  if (std::getenv("MUT_KF")) config.backend.keyframe_min_tracked = 100000;
   return config;
 }
 
@@ -327,7 +326,9 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
                      return a.t_ns < b.t_ns;
                    });
 
-  Estimator estimator(rig, config);
+  RigConfig est_rig = rig;
+  if (std::getenv("MUT_EXT")) est_rig.modules[0].T_imu_cam = est_rig.modules[0].T_imu_cam * Pose3(ExpSO3(Eigen::Vector3d(0.0, 0.01, 0.0)), Eigen::Vector3d::Zero());
+  Estimator estimator(est_rig, config);
   estimator.SetOutputCallback([&](const FrameEstimate& e) { result.outputs.push_back(e); });
   FrameDecision insert;
   insert.action = FrameAction::kInsert;
@@ -450,34 +451,279 @@ int Sum(const std::vector<ModuleBackendStats>& modules, int ModuleBackendStats::
 }
 
 
-TEST(Estimator, Probe) {
+Scenario NoiseFree() { return Scenario(); }
+
+// SynthesizeImu's default noise (EuRoC densities, white noise and bias random walk) and 0.5 px
+// feature noise.
+Scenario Noisy() {
   Scenario sc;
-  if (std::getenv("NOISY")) { sc.imu_noise = true; sc.pixel_sigma = 0.5; }
-  if (std::getenv("RGBD")) sc.with_rgbd = true;
-  if (std::getenv("PIXONLY")) sc.pixel_sigma = 0.5;
-  if (std::getenv("IMUONLY")) sc.imu_noise = true;
-  if (std::getenv("DBG")) spdlog::set_level(spdlog::level::debug);
+  sc.imu_noise = true;
+  sc.pixel_sigma = 0.5;
+  sc.seed = 3;
+  return sc;
+}
+
+// Snapshots with t in [from, to).
+std::vector<const Snapshot*> Between(const RunResult& r, double from, double to) {
+  std::vector<const Snapshot*> out;
+  for (const Snapshot& s : r.snapshots) {
+    if (s.t >= from && s.t < to) out.push_back(&s);
+  }
+  return out;
+}
+
+// a. Exact tracks and IMU: the estimate follows the truth to a fraction of a millimetre.
+TEST(Estimator, NoiseFreeInitializesAtRestAndTracksTruth) {
+  const Scenario sc = NoiseFree();
   const RunResult r = Simulate(sc);
-  EXPECT_TRUE(WindowInvariantsHold(r)); std::printf("%d %d\n", CountModule(r.snapshots.back().window, 0), Sum(r.stats.modules, &ModuleBackendStats::frames_inserted));
+  EXPECT_EQ(r.stats.initializations, 1);
+  EXPECT_EQ(r.stats.resets, 0);
+  ASSERT_FALSE(r.outputs.empty());
+  // Initialized during the rest at the start (stereo + IMU alignment needs no motion).
+  EXPECT_LT(ToSim(r.outputs.front().t_ns), 1.5);
+  for (std::size_t i = 1; i < r.outputs.size(); ++i) {
+    ASSERT_LT(r.outputs[i - 1].t_ns, r.outputs[i].t_ns) << "outputs not in time order at " << i;
+  }
+  // Measured: ATE rmse 0.5 mm (max 1.1 mm), rotation rmse 0.015 deg (max 0.06 deg).
   const Accuracy a = Evaluate(r, sc);
-  std::printf("%s\n", Describe(a, r).c_str());
-  std::printf("init %d resets %d outputs %zu\n", r.stats.initializations, r.stats.resets, r.outputs.size());
-  for (std::size_t m = 0; m < r.stats.modules.size(); ++m) {
-    const auto& s = r.stats.modules[m];
-    std::printf("module %zu sent %d ins %d att %d marg %d disc %d\n", m, r.frames_sent[m], s.frames_inserted, s.frames_attached, s.frames_marginalized, s.frames_discarded);
+  SCOPED_TRACE(Describe(a, r));
+  EXPECT_GT(a.count, 250u);
+  EXPECT_LT(a.ate_rmse, 0.005);
+  EXPECT_LT(a.ate_max, 0.01);
+  EXPECT_LT(a.rot_max_deg, 0.3);
+  EXPECT_TRUE(WindowInvariantsHold(r));
+}
+
+// b. Noisy IMU (white noise + bias walk) and 0.5 px feature noise.
+TEST(Estimator, NoisyImuAndPixelsStayWithinBound) {
+  const Scenario sc = Noisy();
+  const RunResult r = Simulate(sc);
+  EXPECT_EQ(r.stats.initializations, 1);
+  EXPECT_EQ(r.stats.resets, 0);
+  // Measured: ATE rmse 5.1 mm (max 15 mm), rotation rmse 0.19 deg (max 0.83 deg, just after
+  // initialization).
+  const Accuracy a = Evaluate(r, sc);
+  SCOPED_TRACE(Describe(a, r));
+  EXPECT_GT(a.count, 250u);
+  EXPECT_LT(a.ate_rmse, 0.015);
+  EXPECT_LT(a.ate_max, 0.04);
+  EXPECT_LT(a.rot_rmse_deg, 0.5);
+  EXPECT_LT(a.rot_max_deg, 2.0);
+  EXPECT_TRUE(WindowInvariantsHold(r));
+}
+
+// A stereo rig at rest sees its metric translations (all zero) directly, so it must initialize
+// before the motion starts at 1.5 s also with noisy features, as it does without noise.
+TEST(Estimator, NoisyInitializesDuringRest) {
+  Scenario sc = Noisy();
+  sc.duration_s = 2.2;
+  const RunResult r = Simulate(sc);
+  EXPECT_EQ(r.stats.initializations, 1);
+  ASSERT_FALSE(r.outputs.empty());
+  EXPECT_LT(ToSim(r.outputs.front().t_ns), 1.5) << "first output (initialization) time";
+}
+
+// c. Window structure after every processed frame, with three asynchronous modules.
+TEST(Estimator, WindowIsSortedBoundedAndInterleaved) {
+  Scenario sc = NoiseFree();
+  sc.with_rgbd = true;
+  sc.duration_s = 6.0;
+  const RunResult r = Simulate(sc);
+  EXPECT_EQ(r.stats.initializations, 1);
+  EXPECT_EQ(r.stats.resets, 0);
+  ASSERT_FALSE(r.snapshots.empty());
+  EXPECT_TRUE(WindowInvariantsHold(r));
+
+  // What the code does: a new frame is inserted and solved with window_size + 1 states, then
+  // one frame leaves (marginalized or dropped), so between frames the window holds exactly
+  // window_size frames once it has filled after the initialization.
+  bool full = false;
+  bool marginalized = false;
+  int most_changes = 0;
+  bool all_modules = false;
+  for (const Snapshot& s : r.snapshots) {
+    const int size = static_cast<int>(s.window.size());
+    if (full) {
+      ASSERT_EQ(size, r.window_size) << "t = " << s.t;
+    }
+    full = full || (s.initialized && size == r.window_size);
+    // Once the oldest frame has been marginalized, the window's oldest frame is always tied to
+    // the prior (the IMU factor of the marginalized frame ends there).
+    marginalized = marginalized || Sum(s.modules, &ModuleBackendStats::frames_marginalized) > 0;
+    if (marginalized) {
+      ASSERT_TRUE(s.window.front().in_prior) << "t = " << s.t;
+    }
+    if (s.initialized) {
+      most_changes = std::max(most_changes, ModuleChanges(s.window));
+      all_modules = all_modules || (CountModule(s.window, kStereo) > 0 &&
+                                    CountModule(s.window, kMono) > 0 &&
+                                    CountModule(s.window, kRgbd) > 0);
+    }
   }
-  double mx = 0; for (double x : r.stats.solver_ms) mx = std::max(mx, x);
-  std::printf("solver max %.1f ms n %zu\n", mx, r.stats.solver_ms.size());
-  for (std::size_t i = 0; i < r.snapshots.size(); i += 10) {
-    const auto& s = r.snapshots[i];
-    std::printf("t %.3f init %d size %zu front %.3f back %.3f changes %d\n", s.t, s.initialized, s.window.size(), s.window.empty()?0:ToSim(s.window.front().t_ns), s.window.empty()?0:ToSim(s.window.back().t_ns), ModuleChanges(s.window));
+  EXPECT_TRUE(full);
+  EXPECT_TRUE(marginalized);
+  EXPECT_TRUE(all_modules);
+  // Interleaved, not grouped per camera: the module changes along the window more often than
+  // there are modules.
+  EXPECT_GT(most_changes, 3);
+  const Accuracy a = Evaluate(r, sc);
+  EXPECT_LT(a.ate_rmse, 0.005) << Describe(a, r);
+}
+
+// Per-module counters of a snapshot.
+ModuleBackendStats Delta(const Snapshot& from, const Snapshot& to, int module) {
+  const ModuleBackendStats& a = from.modules[module];
+  const ModuleBackendStats& b = to.modules[module];
+  ModuleBackendStats d;
+  d.frames_inserted = b.frames_inserted - a.frames_inserted;
+  d.frames_attached = b.frames_attached - a.frames_attached;
+  d.frames_marginalized = b.frames_marginalized - a.frames_marginalized;
+  d.frames_discarded = b.frames_discarded - a.frames_discarded;
+  return d;
+}
+
+// While nothing moves, every new frame of camera i finds camera i's last frame without parallax:
+// that frame is dropped (same camera), nothing is marginalized, the oldest frame stays.
+void ExpectHover(const RunResult& r, double from, double to) {
+  const std::vector<const Snapshot*> hover = Between(r, from, to);
+  ASSERT_GT(hover.size(), 20u) << "hover [" << from << ", " << to << ")";
+  ASSERT_TRUE(hover.front()->initialized);
+  ASSERT_EQ(static_cast<int>(hover.front()->window.size()), r.window_size);
+  const std::int64_t oldest = hover.front()->window.front().t_ns;
+  int inserted = 0;
+  for (std::size_t k = 1; k < hover.size(); ++k) {
+    const Snapshot& s = *hover[k];
+    EXPECT_EQ(s.window.front().t_ns, oldest) << "oldest frame changed at t = " << s.t;
+    for (int m = 0; m < static_cast<int>(s.modules.size()); ++m) {
+      const ModuleBackendStats d = Delta(*hover[k - 1], s, m);
+      EXPECT_EQ(d.frames_marginalized, 0) << "t = " << s.t << " module " << m;
+      EXPECT_EQ(d.frames_discarded, d.frames_inserted) << "t = " << s.t << " module " << m;
+      inserted += d.frames_inserted;
+    }
   }
-  const sim::WaypointTrajectory motion(sc.waypoints, "t");
-  for (std::size_t i = 0; i < r.outputs.size(); i += (i < 40 ? 2 : 20)) {
-    const auto& e = r.outputs[i];
-    const auto gt = motion.Evaluate(ToSim(e.t_ns));
-    std::printf("out t %.3f p %.3f %.3f %.3f gt %.3f %.3f %.3f v %.3f gtv %.3f ba %.3f %.3f %.3f\n", ToSim(e.t_ns), e.state.p.x(), e.state.p.y(), e.state.p.z(), gt.T_w_b.p.x(), gt.T_w_b.p.y(), gt.T_w_b.p.z(), e.state.v.norm(), gt.v_w.norm(), e.state.ba.x(), e.state.ba.y(), e.state.ba.z());
-    std::printf("    bg %.4f %.4f %.4f rot err %.3f deg\n", e.state.bg.x(), e.state.bg.y(), e.state.bg.z(), Eigen::AngleAxisd(gt.T_w_b.q.conjugate() * e.state.q).angle() * 180 / M_PI);
+  EXPECT_GT(inserted, 20);
+}
+
+// d. Marginalization strategy (paper sec. II-C): keyframe -> marginalize the oldest frame,
+// otherwise drop the camera's last frame.
+TEST(Estimator, HoverDropsLastFrameMotionMarginalizesOldest) {
+  const Scenario sc = NoiseFree();
+  const RunResult r = Simulate(sc);
+  ASSERT_EQ(r.stats.resets, 0);
+  // Rest before take-off (once the window has filled after the initialization) and the hover
+  // at (1.2, 2.0, 1.5) from 5.5 s to 7 s (settled by 5.7 s).
+  double full_at = -1.0;
+  for (const Snapshot& s : r.snapshots) {
+    if (s.initialized && static_cast<int>(s.window.size()) == r.window_size) {
+      full_at = s.t;
+      break;
+    }
+  }
+  ASSERT_GT(full_at, 0.0);
+  ASSERT_LT(full_at, 1.2);
+  ExpectHover(r, full_at, 1.5);
+  ExpectHover(r, 5.7, 7.0);
+
+  // In flight the latest frames have parallax: oldest frames leave the window, from both
+  // cameras, and the window moves on.
+  for (const auto& [from, to] : {std::pair<double, double>{2.0, 5.0}, {7.5, 10.5}}) {
+    const std::vector<const Snapshot*> flight = Between(r, from, to);
+    ASSERT_GT(flight.size(), 40u);
+    const Snapshot& a = *flight.front();
+    const Snapshot& b = *flight.back();
+    const int inserted = Sum(b.modules, &ModuleBackendStats::frames_inserted) -
+                         Sum(a.modules, &ModuleBackendStats::frames_inserted);
+    const int marginalized = Sum(b.modules, &ModuleBackendStats::frames_marginalized) -
+                             Sum(a.modules, &ModuleBackendStats::frames_marginalized);
+    const int discarded = Sum(b.modules, &ModuleBackendStats::frames_discarded) -
+                          Sum(a.modules, &ModuleBackendStats::frames_discarded);
+    SCOPED_TRACE("flight [" + std::to_string(from) + ", " + std::to_string(to) + ")");
+    EXPECT_EQ(marginalized + discarded, inserted);  // one frame leaves per new state
+    EXPECT_GT(marginalized, inserted / 3);
+    EXPECT_GT(Delta(a, b, kStereo).frames_marginalized, 0);
+    EXPECT_GT(Delta(a, b, kMono).frames_marginalized, 0);
+    EXPECT_GT(b.window.front().t_ns - a.window.front().t_ns, static_cast<std::int64_t>(2e9));
+    // In steady flight (not just after a hover) the window spans a few seconds at most.
+    for (const Snapshot* s : flight) {
+      if (s->t < from + 1.0) continue;
+      EXPECT_LT(ToSim(s->window.back().t_ns) - ToSim(s->window.front().t_ns), 2.5)
+          << "t = " << s->t;
+    }
+  }
+}
+
+// e. The side camera is silent for 3 s in flight, then comes back.
+TEST(Estimator, SilentCameraKeepsEstimateAndLeavesWindow) {
+  Scenario sc = Noisy();
+  sc.silent_module = kMono;
+  sc.silent_from = 2.5;
+  sc.silent_to = 5.5;
+  sc.duration_s = 9.0;
+  const RunResult r = Simulate(sc);
+  EXPECT_EQ(r.stats.initializations, 1);
+  EXPECT_EQ(r.stats.resets, 0);
+  const Accuracy a = Evaluate(r, sc);
+  EXPECT_LT(a.ate_rmse, 0.015) << Describe(a, r);
+  EXPECT_LT(a.rot_rmse_deg, 0.5) << Describe(a, r);
+
+  // Its frames leave the window one by one and none remains well before it is back.
+  const std::vector<const Snapshot*> silent = Between(r, sc.silent_from, sc.silent_to);
+  ASSERT_GT(silent.size(), 40u);
+  int mono = CountModule(silent.front()->window, kMono);
+  EXPECT_GT(mono, 0);
+  double gone_at = -1.0;
+  for (const Snapshot* s : silent) {
+    const int n = CountModule(s->window, kMono);
+    EXPECT_LE(n, mono) << "t = " << s->t;
+    mono = n;
+    if (n == 0 && gone_at < 0.0) gone_at = s->t;
+  }
+  EXPECT_GT(gone_at, 0.0) << "side camera frames still in the window at the end of its silence";
+  EXPECT_LT(gone_at, sc.silent_to - 1.0);
+  for (const FrameEstimate& e : r.outputs) {
+    const double t = ToSim(e.t_ns);
+    if (t >= sc.silent_from && t < sc.silent_to) {
+      EXPECT_EQ(e.module, kStereo) << "t = " << t;
+    }
+  }
+  // Back: its frames are in the window again.
+  const std::vector<const Snapshot*> back = Between(r, sc.silent_to + 0.5, sc.duration_s);
+  ASSERT_FALSE(back.empty());
+  EXPECT_GT(CountModule(back.front()->window, kMono), 0);
+  EXPECT_GT(Delta(*silent.back(), *back.back(), kMono).frames_inserted, 40);
+}
+
+// Every bit of an output state.
+std::vector<double> Bits(const FrameEstimate& e) {
+  const ImuState& s = e.state;
+  return {s.p.x(),  s.p.y(),  s.p.z(),  s.q.x(),  s.q.y(),  s.q.z(),  s.q.w(), s.v.x(),
+          s.v.y(),  s.v.z(),  s.ba.x(), s.ba.y(), s.ba.z(), s.bg.x(), s.bg.y(), s.bg.z()};
+}
+
+// f. Same input, same output, bit for bit (num_threads 1, iteration-bounded solves).
+TEST(Estimator, RunsAreBitIdentical) {
+  Scenario sc = Noisy();
+  sc.duration_s = 3.0;
+  const RunResult a = Simulate(sc);
+  const RunResult b = Simulate(sc);
+  ASSERT_GT(a.outputs.size(), 30u);
+  ASSERT_EQ(a.outputs.size(), b.outputs.size());
+  for (std::size_t i = 0; i < a.outputs.size(); ++i) {
+    const FrameEstimate& x = a.outputs[i];
+    const FrameEstimate& y = b.outputs[i];
+    ASSERT_EQ(x.module, y.module) << i;
+    ASSERT_EQ(x.stamp_ns, y.stamp_ns) << i;
+    ASSERT_EQ(x.t_ns, y.t_ns) << i;
+    const std::vector<double> bx = Bits(x);
+    const std::vector<double> by = Bits(y);
+    ASSERT_EQ(std::memcmp(bx.data(), by.data(), bx.size() * sizeof(double)), 0)
+        << "output " << i << " at t = " << ToSim(x.t_ns) << " differs";
+  }
+  for (std::size_t m = 0; m < a.stats.modules.size(); ++m) {
+    EXPECT_EQ(a.stats.modules[m].frames_inserted, b.stats.modules[m].frames_inserted);
+    EXPECT_EQ(a.stats.modules[m].frames_attached, b.stats.modules[m].frames_attached);
+    EXPECT_EQ(a.stats.modules[m].frames_marginalized, b.stats.modules[m].frames_marginalized);
+    EXPECT_EQ(a.stats.modules[m].frames_discarded, b.stats.modules[m].frames_discarded);
   }
 }
 

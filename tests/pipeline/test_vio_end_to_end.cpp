@@ -51,7 +51,8 @@ Trajectory ImuOnly(const std::vector<ImuSample>& imu, const backend::FrameEstima
   for (const StampedPose& p : at) {
     const std::int64_t t_ns = SecToNs(p.t);
     while (it != imu.end() && it->t_ns <= t_ns) propagator.Propagate(*it++);
-    out.push_back({NsToSec(propagator.TimeNs()), Pose3(propagator.State().q, propagator.State().p)});
+    out.push_back(
+        {NsToSec(propagator.TimeNs()), Pose3(propagator.State().q, propagator.State().p)});
   }
   return out;
 }
