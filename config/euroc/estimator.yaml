@@ -38,7 +38,7 @@ backend:
   num_threads: 1
   reprojection_huber_px: 1.0
   outlier_reprojection_px: 3.0
-  imu_noise_scale: 20.0         # in-flight vibration: the datasheet densities x 20 (docs/BACKEND.md)
+  imu_noise_scale: 40.0         # in-flight vibration: the datasheet densities x 40 (docs/BACKEND.md)
   estimate_extrinsic: false
   estimate_td: false
   depth_gate_m: 0.3

@@ -66,4 +66,4 @@ estimator:
   coordinator:
     total_features: 240
   backend:
-    imu_noise_scale: 20    # real EuRoC IMU in flight: see docs/BACKEND.md
+    imu_noise_scale: 40    # real EuRoC IMU in flight: see docs/BACKEND.md

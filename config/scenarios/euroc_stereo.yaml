@@ -64,5 +64,5 @@ estimator:
   coordinator:
     total_features: 150
   backend:
-    imu_noise_scale: 20    # real EuRoC IMU in flight: see docs/BACKEND.md
+    imu_noise_scale: 40    # real EuRoC IMU in flight: see docs/BACKEND.md
     window_size: 11

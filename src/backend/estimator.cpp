@@ -150,6 +150,12 @@ Estimator::Estimator(const RigConfig& rig, const EstimatorConfig& config)
     modules_.push_back(std::move(m));
   }
   stats_.modules.resize(rig_.modules.size());
+  if (std::none_of(modules_.begin(), modules_.end(),
+                   [](const auto& m) { return m->stereo || m->rgbd; })) {
+    spdlog::warn("{}: no stereo or RGB-D module; the estimator initializes from metric depth and "
+                 "a rig of monocular cameras only will not initialize",
+                 rig_.source);
+  }
 }
 
 Estimator::~Estimator() = default;
@@ -513,7 +519,9 @@ void Estimator::Solve() {
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.trust_region_strategy_type = ceres::DOGLEG;
   options.max_num_iterations = config_.backend.max_solver_iterations;
-  options.max_solver_time_in_seconds = config_.backend.max_solver_time_s;
+  // A wall-clock budget makes the result depend on machine load: the deterministic
+  // (sequential) mode bounds the solve by iterations only.
+  if (!config_.sequential) options.max_solver_time_in_seconds = config_.backend.max_solver_time_s;
   options.num_threads = config_.backend.num_threads;
   options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

@@ -28,6 +28,10 @@ constexpr double kMinRcond = 1e-12;
 // AlignmentOptions::max_scale_error: with noisy poses the noise in the translations biases the
 // least-squares scale towards zero (errors in variables), a bias negligible only then.
 constexpr double kScaleSigmaFraction = 0.1;
+// ... and when the camera moved at least this far (m, summed over the intervals): the
+// translations of a camera at rest are pixel noise, which the fit treats as exact data, so
+// their scale looks well determined while it is arbitrary.
+constexpr double kMinScalePathM = 0.2;
 
 // Known parts of the two equation blocks of one interval, in frame r:
 //   v_k T + 0.5 g T^2 = s dp_vis - R_k dp_k,   v_k+1 - v_k - g T = R_k dv_k
@@ -224,8 +228,10 @@ AlignmentResult VisualInertialAlignment(const std::vector<AlignmentFrame>& frame
 
   // A wrong visual scale is mostly absorbed by the velocities, not by |g|: check it directly
   // where it is well determined.
+  double path = 0.0;
+  for (const IntervalData& d : intervals) path += d.dp_vis.norm();
   const ScaleEstimate scale = EstimateVisualScale(intervals);
-  if (scale.sigma < kScaleSigmaFraction * options.max_scale_error &&
+  if (path >= kMinScalePathM && scale.sigma < kScaleSigmaFraction * options.max_scale_error &&
       std::abs(scale.scale - 1.0) > options.max_scale_error) {
     std::ostringstream msg;
     msg << "the IMU needs the visual translations scaled by " << scale.scale << " (sigma "

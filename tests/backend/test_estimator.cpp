@@ -8,7 +8,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <cstdlib>
 #include <random>
 #include <string>
 #include <vector>
@@ -154,14 +153,10 @@ std::vector<Eigen::Vector3d> RoomLandmarks(int count, std::uint64_t seed) {
 std::vector<sim::Waypoint> DefaultWaypoints() {
   using V = Eigen::Vector3d;
   return {
-      {0.0, V(0.0, 0.0, 1.5), 0.0, 0.0, 0.0},
-      {1.5, V(0.0, 0.0, 1.5), 0.0, 0.0, 0.0},
-      {3.0, V(1.0, 0.3, 1.6), 0.5, 0.05, -0.05},
-      {4.5, V(1.8, 1.5, 1.4), 1.3, -0.05, 0.05},
-      {5.5, V(1.2, 2.0, 1.5), 1.8, 0.0, 0.0},
-      {7.0, V(1.2, 2.0, 1.5), 1.8, 0.0, 0.0},
-      {8.5, V(-0.2, 1.2, 1.6), 2.6, -0.04, 0.05},
-      {10.0, V(-1.0, -0.5, 1.4), 3.4, 0.05, -0.04},
+      {0.0, V(0.0, 0.0, 1.5), 0.0, 0.0, 0.0},     {1.5, V(0.0, 0.0, 1.5), 0.0, 0.0, 0.0},
+      {3.0, V(1.0, 0.3, 1.6), 0.5, 0.05, -0.05},  {4.5, V(1.8, 1.5, 1.4), 1.3, -0.05, 0.05},
+      {5.5, V(1.2, 2.0, 1.5), 1.8, 0.0, 0.0},     {7.0, V(1.2, 2.0, 1.5), 1.8, 0.0, 0.0},
+      {8.5, V(-0.2, 1.2, 1.6), 2.6, -0.04, 0.05}, {10.0, V(-1.0, -0.5, 1.4), 3.4, 0.05, -0.04},
       {11.0, V(-0.4, -1.0, 1.5), 3.9, 0.0, 0.0},
   };
 }
@@ -170,11 +165,11 @@ struct Scenario {
   std::vector<sim::Waypoint> waypoints = DefaultWaypoints();
   double duration_s = 11.0;
   bool with_rgbd = false;
-  bool imu_noise = false;       // SynthesizeImu default noise (white + bias walk) when true
-  double pixel_sigma = 0.0;     // feature noise (px)
+  bool imu_noise = false;    // SynthesizeImu default noise (white + bias walk) when true
+  double pixel_sigma = 0.0;  // feature noise (px)
   int landmarks = 1200;
   std::uint64_t seed = 1;
-  int silent_module = -1;       // this module sends nothing in [silent_from, silent_to)
+  int silent_module = -1;  // this module sends nothing in [silent_from, silent_to)
   double silent_from = 0.0;
   double silent_to = 0.0;
 };
@@ -263,8 +258,7 @@ class CameraSim {
     if (p_c.z() < 0.2) return false;
     *uv = kFocal * p_c.head<2>() / p_c.z() +
           Eigen::Vector2d(0.5 * (kImageW - 1), 0.5 * (kImageH - 1));
-    return uv->x() >= 2.0 && uv->y() >= 2.0 && uv->x() <= kImageW - 3.0 &&
-           uv->y() <= kImageH - 3.0;
+    return uv->x() >= 2.0 && uv->y() >= 2.0 && uv->x() <= kImageW - 3.0 && uv->y() <= kImageH - 3.0;
   }
 
   ModuleCalib calib_;
@@ -281,7 +275,6 @@ EstimatorConfig TestConfig() {
   // Iterations, not wall time, bound every solve: on a loaded 2-core machine the default 40 ms
   // limit would make the result depend on timing.
   config.backend.max_solver_time_s = 10.0;
-  if (std::getenv("MUT_KF")) config.backend.keyframe_min_tracked = 100000;
   return config;
 }
 
@@ -316,19 +309,15 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
       if (t > sc.duration_s) break;
       if (module == sc.silent_module && t >= sc.silent_from && t < sc.silent_to) continue;
       const std::int64_t t_ns = kStartNs + static_cast<std::int64_t>(std::llround(t * 1e9));
-      frames.push_back(
-          cam.Observe(landmarks, motion.Evaluate(ToSim(t_ns)).T_w_b, t_ns, k, period));
+      frames.push_back(cam.Observe(landmarks, motion.Evaluate(ToSim(t_ns)).T_w_b, t_ns, k, period));
       ++result.frames_sent[m];
     }
   }
-  std::stable_sort(frames.begin(), frames.end(),
-                   [](const FrameMeasurement& a, const FrameMeasurement& b) {
-                     return a.t_ns < b.t_ns;
-                   });
+  std::stable_sort(
+      frames.begin(), frames.end(),
+      [](const FrameMeasurement& a, const FrameMeasurement& b) { return a.t_ns < b.t_ns; });
 
-  RigConfig est_rig = rig;
-  if (std::getenv("MUT_EXT")) est_rig.modules[0].T_imu_cam = est_rig.modules[0].T_imu_cam * Pose3(ExpSO3(Eigen::Vector3d(0.0, 0.01, 0.0)), Eigen::Vector3d::Zero());
-  Estimator estimator(est_rig, config);
+  Estimator estimator(rig, config);
   estimator.SetOutputCallback([&](const FrameEstimate& e) { result.outputs.push_back(e); });
   FrameDecision insert;
   insert.action = FrameAction::kInsert;
@@ -338,8 +327,8 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
     const int now = TotalProcessed(estimator.stats());
     if (now == processed) return;
     processed = now;
-    result.snapshots.push_back({ToSim(t_ns), estimator.initialized(), estimator.Window(),
-                                estimator.stats().modules});
+    result.snapshots.push_back(
+        {ToSim(t_ns), estimator.initialized(), estimator.Window(), estimator.stats().modules});
   };
   const auto start = std::chrono::steady_clock::now();
   std::size_t j = 0;
@@ -353,9 +342,12 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
     estimator.AddImu(s);
     snapshot(s.t_ns);
   }
+  for (; j < frames.size(); ++j) {  // frames at the last IMU stamp
+    estimator.AddFrame(frames[j], insert);
+    snapshot(frames[j].t_ns);
+  }
   estimator.Finish();
-  result.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.stats = estimator.stats();
   result.window_size = config.backend.window_size;
   return result;
@@ -415,15 +407,14 @@ std::string Describe(const Accuracy& a, const RunResult& r) {
 ::testing::AssertionResult WindowInvariantsHold(const RunResult& r) {
   for (const Snapshot& s : r.snapshots) {
     if (static_cast<int>(s.window.size()) > r.window_size) {
-      return ::testing::AssertionFailure()
-             << "t = " << s.t << ": window holds " << s.window.size() << " frames, more than "
-             << r.window_size;
+      return ::testing::AssertionFailure() << "t = " << s.t << ": window holds " << s.window.size()
+                                           << " frames, more than " << r.window_size;
     }
     for (std::size_t i = 1; i < s.window.size(); ++i) {
       if (!(s.window[i - 1].t_ns < s.window[i].t_ns)) {
-        return ::testing::AssertionFailure() << "t = " << s.t << ": window not strictly sorted at "
-                                             << i << " (" << s.window[i - 1].t_ns << ", "
-                                             << s.window[i].t_ns << ")";
+        return ::testing::AssertionFailure()
+               << "t = " << s.t << ": window not strictly sorted at " << i << " ("
+               << s.window[i - 1].t_ns << ", " << s.window[i].t_ns << ")";
       }
     }
   }
@@ -440,8 +431,8 @@ int ModuleChanges(const std::vector<WindowFrameInfo>& window) {
 }
 
 int CountModule(const std::vector<WindowFrameInfo>& window, int module) {
-  return static_cast<int>(std::count_if(window.begin(), window.end(),
-                                        [&](const WindowFrameInfo& f) { return f.module == module; }));
+  return static_cast<int>(std::count_if(
+      window.begin(), window.end(), [&](const WindowFrameInfo& f) { return f.module == module; }));
 }
 
 int Sum(const std::vector<ModuleBackendStats>& modules, int ModuleBackendStats::*field) {
@@ -449,7 +440,6 @@ int Sum(const std::vector<ModuleBackendStats>& modules, int ModuleBackendStats::
   for (const ModuleBackendStats& m : modules) n += m.*field;
   return n;
 }
-
 
 Scenario NoiseFree() { return Scenario(); }
 
@@ -484,6 +474,14 @@ TEST(Estimator, NoiseFreeInitializesAtRestAndTracksTruth) {
   for (std::size_t i = 1; i < r.outputs.size(); ++i) {
     ASSERT_LT(r.outputs[i - 1].t_ns, r.outputs[i].t_ns) << "outputs not in time order at " << i;
   }
+  // Every frame became a state or joined one (frames of another camera within
+  // near_simultaneous_s of a state attach to it).
+  for (std::size_t m = 0; m < r.stats.modules.size(); ++m) {
+    EXPECT_EQ(r.stats.modules[m].frames_inserted + r.stats.modules[m].frames_attached,
+              r.frames_sent[m])
+        << "module " << m;
+  }
+  EXPECT_GT(r.stats.modules[kStereo].frames_attached, 0);
   // Measured: ATE rmse 0.5 mm (max 1.1 mm), rotation rmse 0.015 deg (max 0.06 deg).
   const Accuracy a = Evaluate(r, sc);
   SCOPED_TRACE(Describe(a, r));
@@ -500,8 +498,8 @@ TEST(Estimator, NoisyImuAndPixelsStayWithinBound) {
   const RunResult r = Simulate(sc);
   EXPECT_EQ(r.stats.initializations, 1);
   EXPECT_EQ(r.stats.resets, 0);
-  // Measured: ATE rmse 5.1 mm (max 15 mm), rotation rmse 0.19 deg (max 0.83 deg, just after
-  // initialization).
+  // Measured: ATE rmse 4.4 mm (max 15 mm), rotation rmse 0.18 deg (max 0.66 deg, soon after
+  // the initialization).
   const Accuracy a = Evaluate(r, sc);
   SCOPED_TRACE(Describe(a, r));
   EXPECT_GT(a.count, 250u);
@@ -555,9 +553,9 @@ TEST(Estimator, WindowIsSortedBoundedAndInterleaved) {
     }
     if (s.initialized) {
       most_changes = std::max(most_changes, ModuleChanges(s.window));
-      all_modules = all_modules || (CountModule(s.window, kStereo) > 0 &&
-                                    CountModule(s.window, kMono) > 0 &&
-                                    CountModule(s.window, kRgbd) > 0);
+      all_modules =
+          all_modules || (CountModule(s.window, kStereo) > 0 && CountModule(s.window, kMono) > 0 &&
+                          CountModule(s.window, kRgbd) > 0);
     }
   }
   EXPECT_TRUE(full);
@@ -565,7 +563,8 @@ TEST(Estimator, WindowIsSortedBoundedAndInterleaved) {
   EXPECT_TRUE(all_modules);
   // Interleaved, not grouped per camera: the module changes along the window more often than
   // there are modules.
-  EXPECT_GT(most_changes, 3);
+  EXPECT_GT(most_changes, 3);  // measured: 20 of 20 possible
+  // Measured: ATE rmse 0.2 mm.
   const Accuracy a = Evaluate(r, sc);
   EXPECT_LT(a.ate_rmse, 0.005) << Describe(a, r);
 }
@@ -620,7 +619,7 @@ TEST(Estimator, HoverDropsLastFrameMotionMarginalizesOldest) {
     }
   }
   ASSERT_GT(full_at, 0.0);
-  ASSERT_LT(full_at, 1.2);
+  ASSERT_LT(full_at, 1.2);  // measured: 0.65 s (initialized at 0.45 s)
   ExpectHover(r, full_at, 1.5);
   ExpectHover(r, 5.7, 7.0);
 
@@ -639,7 +638,7 @@ TEST(Estimator, HoverDropsLastFrameMotionMarginalizesOldest) {
                           Sum(a.modules, &ModuleBackendStats::frames_discarded);
     SCOPED_TRACE("flight [" + std::to_string(from) + ", " + std::to_string(to) + ")");
     EXPECT_EQ(marginalized + discarded, inserted);  // one frame leaves per new state
-    EXPECT_GT(marginalized, inserted / 3);
+    EXPECT_GT(marginalized, inserted / 3);          // measured: 85 and 89 of 89
     EXPECT_GT(Delta(a, b, kStereo).frames_marginalized, 0);
     EXPECT_GT(Delta(a, b, kMono).frames_marginalized, 0);
     EXPECT_GT(b.window.front().t_ns - a.window.front().t_ns, static_cast<std::int64_t>(2e9));
@@ -662,11 +661,13 @@ TEST(Estimator, SilentCameraKeepsEstimateAndLeavesWindow) {
   const RunResult r = Simulate(sc);
   EXPECT_EQ(r.stats.initializations, 1);
   EXPECT_EQ(r.stats.resets, 0);
+  // Measured: ATE rmse 7.2 mm (max 19 mm), rotation rmse 0.21 deg.
   const Accuracy a = Evaluate(r, sc);
   EXPECT_LT(a.ate_rmse, 0.015) << Describe(a, r);
   EXPECT_LT(a.rot_rmse_deg, 0.5) << Describe(a, r);
 
-  // Its frames leave the window one by one and none remains well before it is back.
+  // Its frames leave the window one by one and none remains well before it is back (measured:
+  // the last one leaves at 3.5 s, 1 s into the silence).
   const std::vector<const Snapshot*> silent = Between(r, sc.silent_from, sc.silent_to);
   ASSERT_GT(silent.size(), 40u);
   int mono = CountModule(silent.front()->window, kMono);
@@ -696,8 +697,8 @@ TEST(Estimator, SilentCameraKeepsEstimateAndLeavesWindow) {
 // Every bit of an output state.
 std::vector<double> Bits(const FrameEstimate& e) {
   const ImuState& s = e.state;
-  return {s.p.x(),  s.p.y(),  s.p.z(),  s.q.x(),  s.q.y(),  s.q.z(),  s.q.w(), s.v.x(),
-          s.v.y(),  s.v.z(),  s.ba.x(), s.ba.y(), s.ba.z(), s.bg.x(), s.bg.y(), s.bg.z()};
+  return {s.p.x(), s.p.y(), s.p.z(),  s.q.x(),  s.q.y(),  s.q.z(),  s.q.w(),  s.v.x(),
+          s.v.y(), s.v.z(), s.ba.x(), s.ba.y(), s.ba.z(), s.bg.x(), s.bg.y(), s.bg.z()};
 }
 
 // f. Same input, same output, bit for bit (num_threads 1, iteration-bounded solves).

@@ -66,7 +66,8 @@ struct EstimatorStats {
 /// measurements discarded, its IMU interval merged, and, if the prior holds it, marginalized out
 /// of the prior).
 ///
-/// Not thread-safe: one thread feeds it. Deterministic when BackendOptions::num_threads == 1.
+/// Not thread-safe: one thread feeds it. Deterministic in sequential mode
+/// (EstimatorConfig::sequential: one Ceres thread, no wall-clock solver budget).
 class Estimator {
  public:
   using OutputCallback = std::function<void(const FrameEstimate&)>;

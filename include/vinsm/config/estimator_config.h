@@ -8,56 +8,56 @@ namespace vinsm {
 /// Per-camera front end (feature detection, KLT tracking, outlier rejection).
 /// estimator.yaml section `frontend:`.
 struct FrontendOptions {
-  bool clahe = false;                 ///< contrast-limited histogram equalisation before tracking
-  double min_distance_px = 30.0;      ///< minimum distance between features (detection mask)
-  double quality_level = 0.002;       ///< Shi-Tomasi quality relative to the best corner
-  int klt_window_px = 21;             ///< KLT search window side
-  int klt_pyramid_levels = 3;         ///< pyramid levels above the base image
+  bool clahe = false;             ///< contrast-limited histogram equalisation before tracking
+  double min_distance_px = 30.0;  ///< minimum distance between features (detection mask)
+  double quality_level = 0.002;   ///< Shi-Tomasi quality relative to the best corner
+  int klt_window_px = 21;         ///< KLT search window side
+  int klt_pyramid_levels = 3;     ///< pyramid levels above the base image
   int klt_max_iterations = 30;
   double klt_epsilon = 0.01;
-  double fb_check_px = 0.5;           ///< max forward-backward KLT error; <= 0 disables the check
-  double ransac_threshold_px = 1.0;   ///< fundamental-matrix RANSAC threshold (pixels at focal f)
+  double fb_check_px = 0.5;          ///< max forward-backward KLT error; <= 0 disables the check
+  double ransac_threshold_px = 1.0;  ///< fundamental-matrix RANSAC threshold (pixels at focal f)
   double ransac_confidence = 0.99;
-  int border_px = 1;                  ///< features closer than this to the border are dropped
-  double stereo_max_epipolar_px = 1.5;///< max distance to the epipolar line for stereo matches
-  double depth_edge_ratio = 0.05;     ///< reject depth if the 3x3 neighbourhood varies more
+  int border_px = 1;                    ///< features closer than this to the border are dropped
+  double stereo_max_epipolar_px = 1.5;  ///< max distance to the epipolar line for stereo matches
+  double depth_edge_ratio = 0.05;       ///< reject depth if the 3x3 neighbourhood varies more
 };
 
 /// Front-end coordinator: feature allocation (paper eq. 1) and frame priority (eqs. 2-3).
 /// Section `coordinator:`.
 struct CoordinatorOptions {
-  int total_features = 300;           ///< FN, shared by all cameras
-  int min_features_per_camera = 30;   ///< floor per camera so a starved camera can re-detect
+  int total_features = 300;          ///< FN, shared by all cameras
+  int min_features_per_camera = 30;  ///< floor per camera so a starved camera can re-detect
   /// E: bound of the exploration term (spare corners a camera may add to its demand);
   /// 0 gives plain eq. 1 with a floor (ablation). See docs/COORDINATOR.md.
   int exploration_features = 30;
-  double priority_k = 20.0;           ///< k in P_t = exp(-k * dt)
+  double priority_k = 20.0;                ///< k in P_t = exp(-k * dt)
   double priority_dt_tolerance_s = 0.010;  ///< frame intervals must differ by more to decide
-  double max_starvation_s = 0.5;      ///< a regular camera is forwarded at least this often
-  bool allocation_enabled = true;     ///< false: every camera gets FN / N (ablation)
-  bool priority_enabled = true;       ///< false: every frame is forwarded (ablation)
-  double near_simultaneous_s = 0.010; ///< frames closer than this to a window frame attach
+  double max_starvation_s = 0.5;           ///< a regular camera is forwarded at least this often
+  bool allocation_enabled = true;          ///< false: every camera gets FN / N (ablation)
+  bool priority_enabled = true;            ///< false: every frame is forwarded (ablation)
+  double near_simultaneous_s = 0.010;      ///< frames closer than this to a window frame attach
 };
 
 /// Sliding-window back end and solver. Section `backend:`.
 struct BackendOptions {
-  int window_size = 21;                  ///< frames of ALL cameras in the window
-  double keyframe_parallax_deg = 1.25;   ///< mean parallax angle that makes a keyframe
-  int keyframe_min_tracked = 20;         ///< fewer tracked features also make a keyframe
-  int min_observations = 2;              ///< before a feature enters the optimization
+  int window_size = 21;                 ///< frames of ALL cameras in the window
+  double keyframe_parallax_deg = 1.25;  ///< mean parallax angle that makes a keyframe
+  int keyframe_min_tracked = 20;        ///< fewer tracked features also make a keyframe
+  int min_observations = 2;             ///< before a feature enters the optimization
   int max_solver_iterations = 8;
-  double max_solver_time_s = 0.04;
+  double max_solver_time_s = 0.04;       ///< wall-clock budget; not applied when sequential
   int num_threads = 1;                   ///< Ceres threads; 1 in deterministic mode
   double reprojection_huber_px = 1.0;    ///< robust loss scale, pixels at the camera focal
   double outlier_reprojection_px = 3.0;  ///< features above this after a solve are removed
   double imu_noise_scale = 1.0;          ///< multiplies the rig's IMU noise densities
   bool estimate_extrinsic = false;
   bool estimate_td = false;
-  double depth_gate_m = 0.3;             ///< depth factors disagreeing more than this are gated
-  int init_min_frames = 8;               ///< frames of the initializing camera before alignment
-  int init_min_inliers = 15;             ///< PnP inliers per frame pair during initialization
-  double init_accel_bias_sigma = 0.3;    ///< prior on b_a (m/s^2) at initialization
-  double init_gyro_bias_sigma = 0.02;    ///< prior on b_g (rad/s) around the aligned value
+  double depth_gate_m = 0.3;           ///< depth factors disagreeing more than this are gated
+  int init_min_frames = 8;             ///< frames of the initializing camera before alignment
+  int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization
+  double init_accel_bias_sigma = 0.3;  ///< prior on b_a (m/s^2) at initialization
+  double init_gyro_bias_sigma = 0.02;  ///< prior on b_g (rad/s) around the aligned value
 };
 
 /// All tuning of the estimator (estimator.yaml). Calibration lives in rig.yaml.
