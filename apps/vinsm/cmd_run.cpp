@@ -79,11 +79,12 @@ void WriteStates(const RunResult& r, const std::string& path) {
   out << "# t_s,module,px,py,pz,qx,qy,qz,qw,vx,vy,vz,bax,bay,baz,bgx,bgy,bgz\n";
   for (const backend::FrameEstimate& e : r.states) {
     const ImuState& s = e.state;
-    out << fmt::format("{:.9f},{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{:.8f},{:.6f},{:.6f},"
-                       "{:.6f},{:.6f},{:.6f},{:.6f},{:.7f},{:.7f},{:.7f}\n",
-                       e.t_ns * 1e-9, r.rig.modules[e.module].id, s.p.x(), s.p.y(), s.p.z(),
-                       s.q.x(), s.q.y(), s.q.z(), s.q.w(), s.v.x(), s.v.y(), s.v.z(), s.ba.x(),
-                       s.ba.y(), s.ba.z(), s.bg.x(), s.bg.y(), s.bg.z());
+    out << fmt::format(
+        "{:.9f},{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{:.8f},{:.6f},{:.6f},"
+        "{:.6f},{:.6f},{:.6f},{:.6f},{:.7f},{:.7f},{:.7f}\n",
+        e.t_ns * 1e-9, r.rig.modules[e.module].id, s.p.x(), s.p.y(), s.p.z(), s.q.x(), s.q.y(),
+        s.q.z(), s.q.w(), s.v.x(), s.v.y(), s.v.z(), s.ba.x(), s.ba.y(), s.ba.z(), s.bg.x(),
+        s.bg.y(), s.bg.z());
   }
 }
 
@@ -182,6 +183,7 @@ int RunRun(const RunArgs& args) {
   };
   const RunResult result = RunVio(source.get(), rig, config, options);
   WriteTrajectory(args.out + "/trajectory.tum", result.trajectory, TrajectoryFormat::kTum);
+  WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
   WriteSummary(result, args.out + "/summary.json");
 
@@ -212,7 +214,9 @@ void RegisterRun(CLI::App& app, int* exit_code) {
   cmd->add_option("--dataset", args->dataset, "ASL/EuRoC dataset folder or .bag")->required();
   cmd->add_option("--rig", args->rig, "rig.yaml (default: DIR/rig.yaml or EuRoC sensor.yaml)");
   cmd->add_option("--config", args->config, "estimator.yaml (default: DIR/estimator.yaml)");
-  cmd->add_option("--out", args->out, "output folder (trajectory.tum, summary.json)")->required();
+  cmd->add_option("--out", args->out,
+                  "output folder (trajectory.tum, imu_rate.tum, states.csv, summary.json)")
+      ->required();
   cmd->add_option("--cameras", args->cameras, "modules to use, e.g. 0,2 or front,down");
   cmd->add_flag("--no-allocation", args->no_allocation, "equal feature budgets (ablation)");
   cmd->add_flag("--no-priority", args->no_priority, "forward every frame (ablation)");

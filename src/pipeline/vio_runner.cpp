@@ -1,15 +1,25 @@
 #include "vinsm/pipeline/vio_runner.h"
 
+#include <algorithm>
 #include <chrono>
+#include <deque>
 #include <variant>
 
 #include <opencv2/core/utility.hpp>
 
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
+#include "vinsm/imu/imu_propagator.h"
 #include "vinsm/pipeline/frontend_stage.h"
 
 namespace vinsm {
+namespace {
+
+// IMU samples kept for re-basing the IMU-rate output on a new estimate: frames wait at most
+// their camera's t_d for IMU data, far less than this at any IMU rate.
+constexpr std::size_t kRecentImuSamples = 2000;
+
+}  // namespace
 
 RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras) {
   RigConfig out = rig;
@@ -45,14 +55,41 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
   SequentialFrontend frontend(result.rig, config);
   backend::Estimator estimator(result.rig, config);
   for (const ModuleCalib& m : result.rig.modules) result.modules.push_back({m.id});
+  // IMU-rate output: each new estimate re-bases the propagator at its own time, using the
+  // samples that arrived since (the frame waited for them), so later rows start from it.
+  std::deque<ImuSample> recent;
+  ImuPropagator propagator(GravityW(rig.imu.gravity_magnitude));
+  bool propagating = false;
   estimator.SetOutputCallback([&](const backend::FrameEstimate& e) {
     result.trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
     result.states.push_back(e);
+    const auto after = std::find_if(recent.begin(), recent.end(),
+                                    [&](const ImuSample& s) { return s.t_ns >= e.t_ns; });
+    if (after == recent.end()) return;
+    ImuSample at = *after;
+    if (after != recent.begin() && after->t_ns > e.t_ns) {
+      const ImuSample& before = *(after - 1);
+      const double a = static_cast<double>(e.t_ns - before.t_ns) /
+                       static_cast<double>(after->t_ns - before.t_ns);
+      at.accel = (1.0 - a) * before.accel + a * after->accel;
+      at.gyro = (1.0 - a) * before.gyro + a * after->gyro;
+    }
+    at.t_ns = e.t_ns;
+    propagator.Reset(e.state, at);
+    for (auto it = after; it != recent.end(); ++it) propagator.Propagate(*it);
+    propagating = true;
   });
 
   while (auto m = source->Next()) {
     if (const auto* imu = std::get_if<ImuSample>(&*m)) {
+      recent.push_back(*imu);
+      if (recent.size() > kRecentImuSamples) recent.pop_front();
       estimator.AddImu(*imu);
+      if (propagating) {
+        // A no-op when a new estimate has just re-based the propagator through this sample.
+        const ImuState& s = propagator.Propagate(*imu);
+        result.imu_rate.push_back({NsToSec(imu->t_ns), Pose3(s.q, s.p)});
+      }
       continue;
     }
     auto& frame = std::get<CameraFrame>(*m);

@@ -104,13 +104,23 @@ TEST(VioEndToEnd, CiFlightMeetsAteBoundThatImuOnlyMisses) {
   const double ate = PosYawAte(gt, result.trajectory);
   EXPECT_LT(ate, kCiAteBound);
 
+  // IMU-rate output: one row per IMU sample after the first estimate, as accurate as the
+  // camera-rate output to within 20 %.
   Diagnostics diag;
   const std::vector<ImuSample> imu = ReadAslImu(dir + "/mav0/imu0/data.csv", &diag);
+  const std::size_t imu_after_first = static_cast<std::size_t>(
+      imu.end() - std::upper_bound(imu.begin(), imu.end(), result.states.front().t_ns,
+                                   [](std::int64_t t, const ImuSample& s) { return t < s.t_ns; }));
+  EXPECT_NEAR(static_cast<double>(result.imu_rate.size()), static_cast<double>(imu_after_first),
+              2.0);
+  const double ate_imu_rate = PosYawAte(gt, result.imu_rate);
+  EXPECT_LT(ate_imu_rate, 1.2 * ate);
   const double ate_imu_only = PosYawAte(gt, ImuOnly(imu, result.states.front(), result.trajectory));
   EXPECT_GT(ate_imu_only, kCiAteBound) << "the bound does not need vision";
   RecordProperty("ate_m", std::to_string(ate));
   RecordProperty("ate_imu_only_m", std::to_string(ate_imu_only));
-  std::cout << "ci_flight ATE " << ate << " m, IMU only " << ate_imu_only << " m\n";
+  std::cout << "ci_flight ATE " << ate << " m, IMU-rate output " << ate_imu_rate
+            << " m, IMU only " << ate_imu_only << " m\n";
 }
 
 TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {

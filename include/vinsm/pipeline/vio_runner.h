@@ -35,6 +35,9 @@ struct RunResult {
   Trajectory trajectory;
   /// The full state behind every trajectory row (velocity and biases too).
   std::vector<backend::FrameEstimate> states;
+  /// IMU-rate odometry: one row per IMU sample after the first estimate, the latest estimate
+  /// propagated through the samples that followed it (ImuPropagator); rows are written once.
+  Trajectory imu_rate;
   std::vector<ModuleRunStats> modules;
   backend::EstimatorStats backend;
   double wall_s = 0.0;
