@@ -19,6 +19,7 @@
 #include "vinsm/backend/factors/reprojection_factor.h"
 #include "vinsm/backend/factors/triangulation.h"
 #include "vinsm/backend/initialization.h"
+#include "vinsm/backend/sfm_initialization.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/imu/imu_factor.h"
@@ -150,12 +151,6 @@ Estimator::Estimator(const RigConfig& rig, const EstimatorConfig& config)
     modules_.push_back(std::move(m));
   }
   stats_.modules.resize(rig_.modules.size());
-  if (std::none_of(modules_.begin(), modules_.end(),
-                   [](const auto& m) { return m->stereo || m->rgbd; })) {
-    spdlog::warn("{}: no stereo or RGB-D module; the estimator initializes from metric depth and "
-                 "a rig of monocular cameras only will not initialize",
-                 rig_.source);
-  }
 }
 
 Estimator::~Estimator() = default;
@@ -732,11 +727,14 @@ void Estimator::DropFrame(Frame* frame) {
 
 bool Estimator::TryInitialize() {
   const BackendOptions& opt = config_.backend;
-  // The initializing camera: the stereo / RGB-D module with the most frames in the window.
+  // The initializing camera: the stereo / RGB-D module with the most frames in the window, or
+  // the monocular one with the most frames when the rig has no metric depth.
+  const bool any_metric = std::any_of(modules_.begin(), modules_.end(),
+                                      [](const auto& m) { return m->stereo || m->rgbd; });
   int primary = -1;
   int best = 0;
   for (std::size_t m = 0; m < modules_.size(); ++m) {
-    if (!modules_[m]->stereo && !modules_[m]->rgbd) continue;
+    if (any_metric && !modules_[m]->stereo && !modules_[m]->rgbd) continue;
     const int n =
         static_cast<int>(std::count_if(window_.begin(), window_.end(), [&](const auto& f) {
           return f->module == static_cast<int>(m);
@@ -751,26 +749,76 @@ bool Estimator::TryInitialize() {
   if (primary < 0 || best < (full ? std::min(opt.init_min_frames, 4) : opt.init_min_frames)) {
     return false;
   }
-  const ModuleState& mod = *modules_[primary];
   std::vector<Frame*> frames;
   for (const auto& f : window_) {
     if (f->module == primary) frames.push_back(f.get());
   }
-  if (static_cast<int>(frames.size()) > opt.init_min_frames) {
+  // A metric camera needs few frames; a monocular one needs all the parallax and acceleration
+  // the window holds for the scale.
+  if (any_metric && static_cast<int>(frames.size()) > opt.init_min_frames) {
     frames.erase(frames.begin(), frames.end() - opt.init_min_frames);
   }
+  std::vector<Pose3> T_c0_c;
+  if (!(any_metric ? MetricCameraPoses(primary, frames, &T_c0_c)
+                   : MonocularCameraPoses(frames, &T_c0_c))) {
+    return false;
+  }
 
-  // Metric camera poses T_c0_ck by PnP of each frame against the previous frame's stereo /
-  // depth points.
+  // Preintegrations between consecutive frames of the initializing camera, then gyro bias from
+  // the (scale-free) rotations, then velocities, gravity and, for a monocular camera, the scale.
+  const ModuleState& mod = *modules_[primary];
+  std::vector<Preintegration> pre;
+  for (std::size_t k = 0; k + 1 < frames.size(); ++k) {
+    pre.push_back(Preintegration::FromSamples(imu_, frames[k]->t_ns, frames[k + 1]->t_ns,
+                                              Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                              noise_, gravity_w_));
+  }
   const Pose3 T_b_c = ReadPose(mod.ext0);
-  std::vector<Pose3> T_c0_c(frames.size());
+  const Pose3 T_c_b = T_b_c.Inverse();
+  std::vector<AlignmentFrame> align(frames.size());
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const Pose3 T_r_b = T_b_c * T_c0_c[k] * T_c_b;
+    align[k] = {T_r_b.q, T_r_b.p, k + 1 < frames.size() ? &pre[k] : nullptr};
+  }
+  const Eigen::Vector3d bg = SolveGyroBias(align);
+  for (Preintegration& p : pre) p.Repropagate(Eigen::Vector3d::Zero(), bg);
+  AlignmentOptions align_options;
+  align_options.gravity_magnitude = rig_.imu.gravity_magnitude;
+  std::vector<Eigen::Vector3d> v_r;
+  Eigen::Vector3d g_r;
+  if (any_metric) {
+    const AlignmentResult result = VisualInertialAlignment(align, bg, align_options);
+    if (!result.ok) {
+      spdlog::debug("initialization: {}", result.failure);
+      return false;
+    }
+    v_r = result.v_r;
+    g_r = result.g_r;
+  } else if (!MonocularAlignment(T_c0_c, T_b_c, pre, bg, &align, &v_r, &g_r)) {
+    return false;
+  }
+  ApplyInitialization(frames, align, v_r, g_r, bg);
+  spdlog::info("initialized at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
+               NsToSec(window_.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(), bg.z());
+  TriangulateFeatures();
+  Solve();
+  RejectOutliers();
+  return true;
+}
+
+bool Estimator::MetricCameraPoses(int module, const std::vector<Frame*>& frames,
+                                  std::vector<Pose3>* T_c0_c) const {
+  // PnP of each frame against the previous frame's stereo / depth points, chained.
+  const ModuleState& mod = *modules_[module];
+  const int min_inliers = config_.backend.init_min_inliers;
+  T_c0_c->assign(frames.size(), Pose3());
   const double pnp_threshold = 2.0 / mod.focal0;
   for (std::size_t k = 1; k < frames.size(); ++k) {
     std::vector<cv::Point3d> points;
     std::vector<cv::Point2d> pixels;
     for (const auto& key : frames[k]->keys) {
       const auto it = features_.find(key);
-      if (it == features_.end() || key.first != primary) continue;
+      if (it == features_.end() || key.first != module) continue;
       const Observation* prev = nullptr;
       const Observation* cur = nullptr;
       for (const Observation& o : it->second.obs) {
@@ -785,50 +833,73 @@ bool Estimator::TryInitialize() {
         p = TriangulateStereo(mod.TLeftRight(), prev->f.xy, prev->f.xy_right, kMinDepth);
       }
       if (!p || p->z() > kMaxDepth) continue;
-      const Eigen::Vector3d p0 = T_c0_c[k - 1] * *p;
+      const Eigen::Vector3d p0 = (*T_c0_c)[k - 1] * *p;
       points.emplace_back(p0.x(), p0.y(), p0.z());
       pixels.emplace_back(cur->f.xy.x(), cur->f.xy.y());
     }
-    if (static_cast<int>(points.size()) < opt.init_min_inliers) return false;
+    if (static_cast<int>(points.size()) < min_inliers) return false;
     cv::Mat rvec, tvec;
     std::vector<int> inliers;
     const bool ok = cv::solvePnPRansac(points, pixels, cv::Mat::eye(3, 3, CV_64F), cv::Mat(), rvec,
                                        tvec, false, 100, pnp_threshold, 0.99, inliers);
-    if (!ok || static_cast<int>(inliers.size()) < opt.init_min_inliers) return false;
+    if (!ok || static_cast<int>(inliers.size()) < min_inliers) return false;
     cv::Mat R;
     cv::Rodrigues(rvec, R);
     Eigen::Matrix3d R_c_c0;
     Eigen::Vector3d t_c_c0;
     cv::cv2eigen(R, R_c_c0);
     cv::cv2eigen(tvec, t_c_c0);
-    T_c0_c[k] = Pose3(Eigen::Quaterniond(R_c_c0), t_c_c0).Inverse();
+    (*T_c0_c)[k] = Pose3(Eigen::Quaterniond(R_c_c0), t_c_c0).Inverse();
   }
+  return true;
+}
 
-  // Preintegrations between consecutive frames of the initializing camera, then gyro bias,
-  // velocities and gravity.
-  std::vector<Preintegration> pre;
-  for (std::size_t k = 0; k + 1 < frames.size(); ++k) {
-    pre.push_back(Preintegration::FromSamples(imu_, frames[k]->t_ns, frames[k + 1]->t_ns,
-                                              Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
-                                              noise_, gravity_w_));
-  }
-  std::vector<AlignmentFrame> align(frames.size());
-  const Pose3 T_c_b = T_b_c.Inverse();
-  for (std::size_t k = 0; k < frames.size(); ++k) {
-    const Pose3 T_r_b = T_b_c * T_c0_c[k] * T_c_b;
-    align[k] = {T_r_b.q, T_r_b.p, k + 1 < frames.size() ? &pre[k] : nullptr};
-  }
-  const Eigen::Vector3d bg = SolveGyroBias(align);
-  for (Preintegration& p : pre) p.Repropagate(Eigen::Vector3d::Zero(), bg);
-  AlignmentOptions align_options;
-  align_options.gravity_magnitude = rig_.imu.gravity_magnitude;
-  const AlignmentResult result = VisualInertialAlignment(align, bg, align_options);
+bool Estimator::MonocularCameraPoses(const std::vector<Frame*>& frames,
+                                     std::vector<Pose3>* T_c0_c) const {
+  // Visual SfM up to scale over the camera's frames (VINS-Mono sec. V-A).
+  std::vector<SfmFrame> sfm(frames.size());
+  for (std::size_t k = 0; k < frames.size(); ++k) sfm[k].features = frames[k]->own;
+  SfmOptions options;
+  options.ransac_threshold = 1.0 / modules_[frames.front()->module]->focal0;
+  const SfmResult result = SolveMonocularSfm(sfm, options);
   if (!result.ok) {
-    spdlog::debug("initialization: {}", result.failure);
+    spdlog::debug("monocular initialization: {}", result.failure);
     return false;
   }
-  const Eigen::Quaterniond R_w_r = GravityAlignedRotation(result.g_r);
+  *T_c0_c = result.T_c0_c;
+  return true;
+}
 
+bool Estimator::MonocularAlignment(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
+                                   const std::vector<Preintegration>& pre,
+                                   const Eigen::Vector3d& bg, std::vector<AlignmentFrame>* align,
+                                   std::vector<Eigen::Vector3d>* v_r, Eigen::Vector3d* g_r) const {
+  std::vector<const Preintegration*> intervals;
+  for (const Preintegration& p : pre) intervals.push_back(&p);
+  AlignmentOptions options;
+  options.gravity_magnitude = rig_.imu.gravity_magnitude;
+  const ScaledAlignmentResult result =
+      ScaledVisualInertialAlignment(T_c0_c, T_b_c, intervals, bg, options);
+  if (!result.ok) {
+    spdlog::debug("monocular alignment: {}", result.failure);
+    return false;
+  }
+  // Metric body positions: p_r_bk = s R_b_c p_c0_ck + p_b_c - R_r_bk p_b_c.
+  for (std::size_t k = 0; k < align->size(); ++k) {
+    AlignmentFrame& a = (*align)[k];
+    a.p_r_b = result.scale * (T_b_c.q * T_c0_c[k].p) + T_b_c.p - a.q_r_b * T_b_c.p;
+  }
+  *v_r = result.v_r;
+  *g_r = result.g_r;
+  return true;
+}
+
+void Estimator::ApplyInitialization(const std::vector<Frame*>& frames,
+                                    const std::vector<AlignmentFrame>& align,
+                                    const std::vector<Eigen::Vector3d>& v_r,
+                                    const Eigen::Vector3d& g_r, const Eigen::Vector3d& bg) {
+  const BackendOptions& opt = config_.backend;
+  const Eigen::Quaterniond R_w_r = GravityAlignedRotation(g_r);
   // States of the initializing frames; frames older than the first are left out, frames of
   // other cameras in between are predicted by the IMU from their predecessor.
   while (window_.front().get() != frames.front()) {
@@ -847,7 +918,7 @@ bool Estimator::TryInitialize() {
     ImuState s;
     s.q = (R_w_r * align[k].q_r_b).normalized();
     s.p = R_w_r * align[k].p_r_b;
-    s.v = R_w_r * result.v_r[k];
+    s.v = R_w_r * v_r[k];
     s.bg = bg;
     frames[k]->SetState(s);
   }
@@ -861,12 +932,6 @@ bool Estimator::TryInitialize() {
   prior_ = MarginalizationPrior::Build(
       {{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}}, {});
   initialized_ = true;
-  spdlog::info("initialized at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
-               NsToSec(window_.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(), bg.z());
-  TriangulateFeatures();
-  Solve();
-  RejectOutliers();
-  return true;
 }
 
 }  // namespace vinsm::backend

@@ -34,11 +34,13 @@ constexpr double kScaleSigmaFraction = 0.1;
 constexpr double kMinScalePathM = 0.2;
 
 // Known parts of the two equation blocks of one interval, in frame r:
-//   v_k T + 0.5 g T^2 = s dp_vis - R_k dp_k,   v_k+1 - v_k - g T = R_k dv_k
-// with s the scale of the visual translation dp_vis = p_k+1 - p_k (1 for metric vision).
+//   v_k T + 0.5 g T^2 = s dp_vis + dp_known - R_k dp_k,   v_k+1 - v_k - g T = R_k dv_k
+// with s the scale of the visual translation dp_vis (1 for metric vision) and dp_known the
+// scale-free part of the body translation (the lever arm of a monocular camera, else 0).
 struct IntervalData {
   double T = 0.0;
   Vector3d dp_vis = Vector3d::Zero();
+  Vector3d dp_known = Vector3d::Zero();
   Vector3d R_dp = Vector3d::Zero();
   Vector3d R_dv = Vector3d::Zero();
 };
@@ -74,7 +76,8 @@ NormalEquations BuildNormalEquations(const std::vector<IntervalData>& intervals,
     A.block(0, 6, 3, m_g) = 0.5 * d.T * d.T * G;
     A.block(3, 6, 3, m_g) = -d.T * G;
     if (with_scale) A.block<3, 1>(0, 6 + m_g) = -d.dp_vis;
-    r.head<3>() = (with_scale ? Vector3d::Zero() : d.dp_vis) - d.R_dp - 0.5 * d.T * d.T * g0;
+    r.head<3>() =
+        (with_scale ? Vector3d::Zero() : d.dp_vis) + d.dp_known - d.R_dp - 0.5 * d.T * d.T * g0;
     r.tail<3>() = d.R_dv + d.T * g0;
     AtA.noalias() = A.transpose() * A;
     Atr.noalias() = A.transpose() * r;
@@ -133,6 +136,36 @@ AlignmentResult Fail(AlignmentResult result, const std::string& why) {
   result.ok = false;
   result.failure = "VisualInertialAlignment: " + why;
   return result;
+}
+
+ScaledAlignmentResult Fail(ScaledAlignmentResult result, const std::string& why) {
+  result.ok = false;
+  result.failure = "ScaledVisualInertialAlignment: " + why;
+  return result;
+}
+
+// Solves the normal equations after Jacobi equilibration D H D y = D b, x = D y with
+// D = diag(H)^-1/2: the scale column's size depends on the arbitrary unit of the visual
+// translations, which this makes irrelevant to the conditioning test.
+bool SolveEquilibrated(const NormalEquations& ne, Eigen::VectorXd* x) {
+  const Eigen::VectorXd diag = ne.H.diagonal();
+  if (!(diag.array() > 0.0).all()) return false;
+  const Eigen::VectorXd D = diag.cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd H = D.asDiagonal() * ne.H * D.asDiagonal();
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(H);
+  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > kMinRcond)) return false;
+  *x = D.asDiagonal() * ldlt.solve(D.asDiagonal() * ne.b);
+  return x->allFinite();
+}
+
+// Orthonormal basis (3 x 2) of the plane perpendicular to g.
+GravityParam TangentBasis(const Vector3d& g) {
+  const Vector3d n = g.normalized();
+  const Vector3d seed = std::abs(n.z()) < 0.9 ? Vector3d::UnitZ() : Vector3d::UnitX();
+  GravityParam B(3, 2);
+  B.col(0) = (seed - n * n.dot(seed)).normalized();
+  B.col(1) = n.cross(B.col(0));
+  return B;
 }
 
 }  // namespace
@@ -252,6 +285,103 @@ AlignmentResult VisualInertialAlignment(const std::vector<AlignmentFrame>& frame
   for (std::size_t k = 0; k < frames.size(); ++k) {
     result.v_r[k] = x.segment<3>(3 * static_cast<Eigen::Index>(k));
   }
+  result.g_r = g;
+  result.ok = true;
+  return result;
+}
+
+ScaledAlignmentResult ScaledVisualInertialAlignment(const std::vector<Pose3>& T_c0_c,
+                                                    const Pose3& T_b_c,
+                                                    const std::vector<const Preintegration*>& pre,
+                                                    const Eigen::Vector3d& bg,
+                                                    const AlignmentOptions& options) {
+  constexpr int kRefineIterations = 4;
+  ScaledAlignmentResult result;
+  result.bg = bg;
+  const double magnitude = options.gravity_magnitude;
+  if (!(magnitude > 0.0) || !std::isfinite(magnitude)) {
+    return Fail(result, "gravity magnitude " + std::to_string(magnitude) +
+                            " m/s^2: expected a positive value");
+  }
+  // 6 (n-1) equations for 3 n + 4 unknowns: four frames are the minimum.
+  const std::size_t n = T_c0_c.size();
+  if (n < 4) return Fail(result, "needs at least 4 frames, got " + std::to_string(n));
+  if (pre.size() != n - 1) {
+    return Fail(result, "got " + std::to_string(pre.size()) + " preintegrations for " +
+                            std::to_string(n) + " frames, expected " + std::to_string(n - 1));
+  }
+  const Eigen::Quaterniond q_b_c = T_b_c.q.normalized();
+  const Matrix3d R_b_c = q_b_c.toRotationMatrix();
+  // p_r_bk = s a_k + c_k with a_k = R_b_c p_c0_ck and c_k = p_b_c - R_r_bk p_b_c.
+  auto a = [&](std::size_t k) -> Vector3d { return R_b_c * T_c0_c[k].p; };
+  auto R_r_b = [&](std::size_t k) -> Matrix3d {
+    return (q_b_c * T_c0_c[k].q * q_b_c.conjugate()).normalized().toRotationMatrix();
+  };
+  std::vector<IntervalData> intervals(n - 1);
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    if (pre[k] == nullptr) {
+      return Fail(result, "frame " + std::to_string(k) + " has no preintegration to frame " +
+                              std::to_string(k + 1));
+    }
+    IntervalData& d = intervals[k];
+    d.T = pre[k]->SumDt();
+    if (!(d.T > 0.0)) {
+      return Fail(result, "preintegration of frame " + std::to_string(k) + " spans " +
+                              std::to_string(d.T) + " s: expected a positive duration");
+    }
+    const Matrix3d R_k = R_r_b(k);
+    const Vector3d& ba = pre[k]->LinearizedBa();
+    d.dp_vis = a(k + 1) - a(k);
+    d.dp_known = (R_k - R_r_b(k + 1)) * T_b_c.p;
+    d.R_dp = R_k * pre[k]->CorrectedDeltaP(ba, bg);
+    d.R_dv = R_k * pre[k]->CorrectedDeltaV(ba, bg);
+  }
+  const Eigen::Index n_v = 3 * static_cast<Eigen::Index>(n);
+
+  Eigen::VectorXd x;
+  if (!SolveEquilibrated(
+          BuildNormalEquations(intervals, Vector3d::Zero(), Matrix3d::Identity(), true), &x)) {
+    return Fail(result, "degenerate linear system for velocities, gravity and scale");
+  }
+  Vector3d g = x.segment<3>(n_v);
+  double s = x(n_v + 3);
+  if (!(s > 0.0)) {
+    return Fail(result, "unconstrained scale estimate " + std::to_string(s) +
+                            ": expected a positive value (too little motion or wrong poses)");
+  }
+  const double norm_error = std::abs(g.norm() - magnitude) / magnitude;
+  if (!(norm_error <= options.max_gravity_norm_error)) {
+    std::ostringstream msg;
+    msg << "unconstrained gravity estimate has norm " << g.norm() << " m/s^2, expected "
+        << magnitude << " within " << 100.0 * options.max_gravity_norm_error
+        << "% (inconsistent visual poses or IMU data)";
+    return Fail(result, msg.str());
+  }
+
+  // Gauss-Newton on the sphere: the scale couples the position rows, so unlike the metric case
+  // the cost is not isotropic in g and the normalized free estimate is not the optimum.
+  g *= magnitude / g.norm();
+  for (int iter = 0; iter < kRefineIterations; ++iter) {
+    const GravityParam B = TangentBasis(g);
+    if (!SolveEquilibrated(BuildNormalEquations(intervals, g, B, true), &x)) {
+      return Fail(result, "degenerate system in the gravity refinement");
+    }
+    const Vector3d g_new = g + B * x.segment<2>(n_v);
+    g = magnitude * g_new.normalized();
+  }
+  if (!SolveEquilibrated(BuildNormalEquations(intervals, g, GravityParam(3, 0), true), &x)) {
+    return Fail(result, "degenerate system for the velocities and scale");
+  }
+  s = x(n_v);
+  if (!(s > 0.0)) {
+    return Fail(result, "scale estimate " + std::to_string(s) +
+                            " after gravity refinement: expected a positive value");
+  }
+  result.v_r.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    result.v_r[k] = x.segment<3>(3 * static_cast<Eigen::Index>(k));
+  }
+  result.scale = s;
   result.g_r = g;
   result.ok = true;
   return result;

@@ -295,6 +295,189 @@ TEST(Initialization, MissingPreintegrationOrTooFewFramesFails) {
   EXPECT_EQ(SolveGyroBias(one), Vector3d::Zero());
 }
 
+// A camera mounted with a rotation and a 5-10 cm lever arm (T_b_c = T_imu_cam).
+Pose3 TestExtrinsic() {
+  return Pose3(Eigen::Quaterniond(Eigen::AngleAxisd(1.9, Vector3d(0.6, -0.5, 0.62).normalized())),
+               Vector3d(0.07, -0.05, 0.06));
+}
+
+/// Camera poses T_c0_ck = T_c_b T_r_bk T_b_c of a simulated window, positions times `scale`.
+std::vector<Pose3> CameraPoses(const SimulatedWindow& w, const Pose3& T_b_c, double scale) {
+  std::vector<Pose3> T_c0_c;
+  for (std::size_t k = 0; k < w.q_r_b.size(); ++k) {
+    Pose3 T = T_b_c.Inverse() * Pose3(w.q_r_b[k], w.p_r_b[k]) * T_b_c;
+    T.p *= scale;
+    T_c0_c.push_back(T);
+  }
+  return T_c0_c;
+}
+
+std::vector<const Preintegration*> Intervals(const SimulatedWindow& w) {
+  std::vector<const Preintegration*> pre;
+  for (const Preintegration& p : w.preintegrations) pre.push_back(&p);
+  return pre;
+}
+
+/// Body rotations q_r_bk = q_b_c q_c0_ck q_c_b for SolveGyroBias.
+std::vector<AlignmentFrame> RotationFrames(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
+                                           const SimulatedWindow& w) {
+  std::vector<AlignmentFrame> frames(T_c0_c.size());
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    frames[k].q_r_b = T_b_c.q * T_c0_c[k].q * T_b_c.q.conjugate();
+    if (k < w.preintegrations.size()) frames[k].to_next = &w.preintegrations[k];
+  }
+  return frames;
+}
+
+double MaxVelocityError(const ScaledAlignmentResult& r, const SimulatedWindow& w) {
+  double err = 0.0;
+  for (std::size_t k = 0; k < w.v_r.size(); ++k) err = std::max(err, (r.v_r[k] - w.v_r[k]).norm());
+  return err;
+}
+
+/// Independent oracle: the cost of the documented scaled alignment equations for a fixed
+/// gravity g, minimised over the velocities and the scale (returned in *s).
+double ScaledAlignmentCost(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
+                           const SimulatedWindow& w, const Vector3d& bg, const Vector3d& g,
+                           double* s) {
+  const Eigen::Index n = static_cast<Eigen::Index>(T_c0_c.size());
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(6 * (n - 1), 3 * n + 1);
+  Eigen::VectorXd b(6 * (n - 1));
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  for (Eigen::Index k = 0; k + 1 < n; ++k) {
+    const std::size_t ku = static_cast<std::size_t>(k);
+    const Preintegration& pre = w.preintegrations[ku];
+    const double T = pre.SumDt();
+    const Pose3 T_r_b0 = T_b_c * T_c0_c[ku] * T_b_c.Inverse();
+    const Pose3 T_r_b1 = T_b_c * T_c0_c[ku + 1] * T_b_c.Inverse();
+    // p_r_bk = s R_b_c p_c0_ck + (p_r_bk at s = 0); T_r_bk's translation is exactly that.
+    const Vector3d a0 = T_b_c.R() * T_c0_c[ku].p;
+    const Vector3d a1 = T_b_c.R() * T_c0_c[ku + 1].p;
+    const Vector3d c0 = T_r_b0.p - a0;
+    const Vector3d c1 = T_r_b1.p - a1;
+    const Eigen::Matrix3d R = T_r_b0.R();
+    A.block<3, 3>(6 * k, 3 * k) = T * I;
+    A.block<3, 1>(6 * k, 3 * n) = -(a1 - a0);
+    b.segment<3>(6 * k) =
+        c1 - c0 - 0.5 * g * T * T - R * pre.CorrectedDeltaP(pre.LinearizedBa(), bg);
+    A.block<3, 3>(6 * k + 3, 3 * k) = -I;
+    A.block<3, 3>(6 * k + 3, 3 * k + 3) = I;
+    b.segment<3>(6 * k + 3) = R * pre.CorrectedDeltaV(pre.LinearizedBa(), bg) + g * T;
+  }
+  const Eigen::VectorXd x = A.colPivHouseholderQr().solve(b);
+  *s = x(3 * n);
+  return (A * x - b).squaredNorm();
+}
+
+constexpr double kSfmScale = 0.37;  // arbitrary unit of the "visual" translations
+
+TEST(ScaledAlignment, NoiseFreeRecoversScaleVelocitiesAndGravity) {
+  const vinsm::testing::SmoothTrajectory motion;
+  const SimulatedWindow w = Simulate(motion, 10, 100'000'000, kGyroBias, {Vector3d::Zero()});
+  const Pose3 T_b_c = TestExtrinsic();
+  const std::vector<Pose3> T_c0_c = CameraPoses(w, T_b_c, kSfmScale);
+  const Vector3d bg = SolveGyroBias(RotationFrames(T_c0_c, T_b_c, w));
+  EXPECT_LT((bg - kGyroBias).norm(), 1e-4) << bg.transpose();
+
+  const ScaledAlignmentResult r = ScaledVisualInertialAlignment(T_c0_c, T_b_c, Intervals(w), bg);
+  ASSERT_TRUE(r.ok) << r.failure;
+  ASSERT_EQ(r.v_r.size(), T_c0_c.size());
+  EXPECT_EQ(r.bg, bg);
+  const double scale_error = std::abs(r.scale * kSfmScale - 1.0);
+  EXPECT_LT(scale_error, 0.01) << r.scale;
+  EXPECT_LT(MaxVelocityError(r, w), 0.02);
+  EXPECT_LT(AngleDeg(r.g_r, w.g_r), 0.1);
+  EXPECT_NEAR(r.g_r.norm(), 9.81, 1e-9);
+  std::cout << "scaled noise-free: scale err " << scale_error << ", max v err "
+            << MaxVelocityError(r, w) << " m/s, g dir err " << AngleDeg(r.g_r, w.g_r) << " deg\n";
+
+  // The unit of the visual translations is arbitrary: 100x larger units, 100x smaller scale.
+  const ScaledAlignmentResult r100 = ScaledVisualInertialAlignment(
+      CameraPoses(w, T_b_c, 100.0 * kSfmScale), T_b_c, Intervals(w), bg);
+  ASSERT_TRUE(r100.ok) << r100.failure;
+  EXPECT_NEAR(r100.scale * 100.0, r.scale, 1e-6 * r.scale);
+  EXPECT_LT(AngleDeg(r100.g_r, r.g_r), 1e-6);
+}
+
+// With noisy poses the result must be the least-squares optimum on the sphere |g| = 9.81
+// (scale from the oracle; every small rotation of g costs more). The normalized free estimate
+// is not that optimum here, so this fails without the refinement.
+TEST(ScaledAlignment, NoisyResultIsConstrainedLeastSquaresOptimum) {
+  const vinsm::testing::SmoothTrajectory motion;
+  const SimulatedWindow w =
+      Simulate(motion, 10, 100'000'000, kGyroBias, {Vector3d::Zero()}, 13'000'000);
+  const Pose3 T_b_c = TestExtrinsic();
+  std::vector<Pose3> T_c0_c = CameraPoses(w, T_b_c, kSfmScale);
+  std::mt19937 rng(4242);
+  for (Pose3& T : T_c0_c) {
+    T.p += vinsm::testing::RandomVector(rng, 0.003 * kSfmScale);
+    T.q = T.q * ExpSO3(vinsm::testing::RandomVector(rng, 0.2 / kRadToDeg));
+  }
+  const Vector3d bg = SolveGyroBias(RotationFrames(T_c0_c, T_b_c, w));
+  const ScaledAlignmentResult r = ScaledVisualInertialAlignment(T_c0_c, T_b_c, Intervals(w), bg);
+  ASSERT_TRUE(r.ok) << r.failure;
+  EXPECT_NEAR(r.g_r.norm(), 9.81, 1e-9);
+  double s_oracle = 0.0;
+  const double cost = ScaledAlignmentCost(T_c0_c, T_b_c, w, bg, r.g_r, &s_oracle);
+  EXPECT_NEAR(r.scale, s_oracle, 1e-9 * s_oracle);
+  const Eigen::Matrix3d R_g =
+      Eigen::Quaterniond::FromTwoVectors(Vector3d::UnitZ(), r.g_r).toRotationMatrix();
+  const std::array<Vector3d, 4> axes = {R_g.col(0), R_g.col(1), -R_g.col(0), -R_g.col(1)};
+  double unused = 0.0;
+  for (const Vector3d& axis : axes) {
+    const Vector3d g_perturbed = ExpSO3(1e-4 * axis) * r.g_r;
+    EXPECT_GT(ScaledAlignmentCost(T_c0_c, T_b_c, w, bg, g_perturbed, &unused), cost)
+        << axis.transpose();
+  }
+  std::cout << "scaled noisy (3 mm, 0.2 deg): scale err " << std::abs(r.scale * kSfmScale - 1.0)
+            << ", max v err " << MaxVelocityError(r, w) << " m/s, g dir err "
+            << AngleDeg(r.g_r, w.g_r) << " deg\n";
+}
+
+TEST(ScaledAlignment, MirroredPosesGiveNegativeScaleAndFail) {
+  const vinsm::testing::SmoothTrajectory motion;
+  const SimulatedWindow w = Simulate(motion, 10, 100'000'000, kGyroBias, {Vector3d::Zero()});
+  const Pose3 T_b_c = TestExtrinsic();
+  std::vector<Pose3> T_c0_c = CameraPoses(w, T_b_c, kSfmScale);
+  for (Pose3& T : T_c0_c) T.p = -T.p;
+  const ScaledAlignmentResult r =
+      ScaledVisualInertialAlignment(T_c0_c, T_b_c, Intervals(w), kGyroBias);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.failure.find("positive"), std::string::npos) << r.failure;
+}
+
+TEST(ScaledAlignment, MissingPreintegrationOrTooFewFramesFails) {
+  const vinsm::testing::SmoothTrajectory motion;
+  const SimulatedWindow w = Simulate(motion, 10, 100'000'000, kGyroBias, {Vector3d::Zero()});
+  const Pose3 T_b_c = TestExtrinsic();
+  const std::vector<Pose3> T_c0_c = CameraPoses(w, T_b_c, kSfmScale);
+  std::vector<const Preintegration*> pre = Intervals(w);
+  pre[4] = nullptr;
+  ScaledAlignmentResult r = ScaledVisualInertialAlignment(T_c0_c, T_b_c, pre, kGyroBias);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.failure.find("frame 4"), std::string::npos) << r.failure;
+
+  pre = Intervals(w);
+  pre.pop_back();
+  r = ScaledVisualInertialAlignment(T_c0_c, T_b_c, pre, kGyroBias);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.failure.find("preintegrations for 10 frames"), std::string::npos) << r.failure;
+
+  for (const std::size_t n : {0, 1, 2, 3}) {
+    const std::vector<Pose3> few(T_c0_c.begin(), T_c0_c.begin() + static_cast<long>(n));
+    const std::vector<const Preintegration*> few_pre(
+        pre.begin(), pre.begin() + static_cast<long>(n > 0 ? n - 1 : 0));
+    r = ScaledVisualInertialAlignment(few, T_b_c, few_pre, kGyroBias);
+    EXPECT_FALSE(r.ok) << n << " frames";
+    EXPECT_NE(r.failure.find("at least 4 frames"), std::string::npos) << r.failure;
+  }
+  // Four frames are enough.
+  const std::vector<Pose3> four(T_c0_c.begin(), T_c0_c.begin() + 4);
+  const std::vector<const Preintegration*> four_pre(pre.begin(), pre.begin() + 3);
+  r = ScaledVisualInertialAlignment(four, T_b_c, four_pre, kGyroBias);
+  EXPECT_TRUE(r.ok) << r.failure;
+}
+
 TEST(Initialization, GravityAlignedRotationLevelsWithoutYaw) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> tilt(-1.4, 1.4);

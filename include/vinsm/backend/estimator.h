@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "vinsm/backend/initialization.h"
 #include "vinsm/backend/marginalization.h"
 #include "vinsm/camera/camera_model.h"
 #include "vinsm/config/estimator_config.h"
@@ -124,6 +125,17 @@ class Estimator {
   bool DetectFailure() const;
   void Reset();
   bool TryInitialize();
+  bool MetricCameraPoses(int module, const std::vector<Frame*>& frames,
+                         std::vector<Pose3>* T_c0_c) const;
+  bool MonocularCameraPoses(const std::vector<Frame*>& frames, std::vector<Pose3>* T_c0_c) const;
+  bool MonocularAlignment(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
+                          const std::vector<Preintegration>& pre, const Eigen::Vector3d& bg,
+                          std::vector<AlignmentFrame>* align, std::vector<Eigen::Vector3d>* v_r,
+                          Eigen::Vector3d* g_r) const;
+  void ApplyInitialization(const std::vector<Frame*>& frames,
+                           const std::vector<AlignmentFrame>& align,
+                           const std::vector<Eigen::Vector3d>& v_r, const Eigen::Vector3d& g_r,
+                           const Eigen::Vector3d& bg);
   void TrimImuBuffer();
   void UpdateLinearization();
   Pose3 CameraPose(const Frame& frame, int module) const;

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "vinsm/core/geometry.h"
 #include "vinsm/imu/preintegration.h"
 
 namespace vinsm::backend {
@@ -65,6 +66,42 @@ Eigen::Vector3d SolveGyroBias(const std::vector<AlignmentFrame>& frames);
 AlignmentResult VisualInertialAlignment(const std::vector<AlignmentFrame>& frames,
                                         const Eigen::Vector3d& bg,
                                         const AlignmentOptions& options = {});
+
+/// Result of ScaledVisualInertialAlignment: metric scale of the visual poses, the gyro bias it
+/// was solved with, per-frame velocities and gravity, all in frame r (first BODY frame).
+struct ScaledAlignmentResult {
+  bool ok = false;
+  std::string failure;  ///< why not ok
+  double scale = 0.0;   ///< metric length of one unit of the visual translations
+  Eigen::Vector3d bg = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> v_r;               ///< velocity of each frame, frame r, m/s
+  Eigen::Vector3d g_r = Eigen::Vector3d::Zero();  ///< gravity in frame r, |g_r| = magnitude
+};
+
+/// Velocities, gravity and the metric scale from up-to-scale camera poses (VINS-Mono sec. V-B2
+/// with the scale unknown, V-B3 gravity refinement on the sphere). Body positions are
+/// p_r_bk = s * R_b_c p_c0_ck + p_b_c - R_r_bk p_b_c with r = the first frame's BODY frame
+/// (R_r_bk = R_b_c R_c0_ck R_c_b). T_b_c = T_imu_cam. pre[k] is the preintegration from frame k
+/// to k+1 (size = frames - 1), corrected for bias bg (accel bias: the linearization bias).
+/// Per interval, with a_k = R_b_c p_c0_ck and the known lever-arm terms c_k:
+///   v_k T + 0.5 g T^2 - s (a_k+1 - a_k) = c_k+1 - c_k - R_k dp_k,
+///   v_k+1 - v_k - g T = R_k dv_k,
+/// solved by linear least squares for [v_0 .. v_n-1, g, s] (rows unweighted as in
+/// VisualInertialAlignment). Conditioning: instead of VINS-Mono's fixed s / 100, the normal
+/// equations are Jacobi-equilibrated (every unknown scaled by the inverse square root of its
+/// diagonal entry), which is invariant to the arbitrary unit of the visual translations.
+/// Then g is refined on the sphere |g| = magnitude: g = |g| g0/|g0| + B w with B a tangent
+/// basis, solved for [v, w, s] and renormalized, 4 times (needed here: the scale couples the
+/// position rows, so the normalized free solution is not the constrained optimum); finally v
+/// and s are re-solved with the refined g fixed. Needs at least 4 frames (6 (n-1) >= 3 n + 4).
+/// Fails (ok = false, never throws) if s <= 0, |g| is off by more than
+/// options.max_gravity_norm_error before refinement, a preintegration is missing or the
+/// sizes disagree, or the system is degenerate. options.max_scale_error is not used.
+ScaledAlignmentResult ScaledVisualInertialAlignment(const std::vector<Pose3>& T_c0_c,
+                                                    const Pose3& T_b_c,
+                                                    const std::vector<const Preintegration*>& pre,
+                                                    const Eigen::Vector3d& bg,
+                                                    const AlignmentOptions& options = {});
 
 /// The rotation R_w_r that maps gravity g_r onto g_w = (0, 0, -|g|) with zero yaw change
 /// (the minimal rotation between the two directions, then the ZYX yaw of the result removed,
