@@ -33,6 +33,17 @@ constexpr double kScaleSigmaFraction = 0.1;
 // their scale looks well determined while it is arbitrary.
 constexpr double kMinScalePathM = 0.2;
 
+// Why an unconstrained gravity estimate is rejected ("" if its norm is plausible).
+std::string GravityNormFailure(const Vector3d& g, double magnitude,
+                               const AlignmentOptions& options) {
+  if (std::abs(g.norm() - magnitude) / magnitude <= options.max_gravity_norm_error) return "";
+  std::ostringstream msg;
+  msg << "unconstrained gravity estimate has norm " << g.norm() << " m/s^2, expected " << magnitude
+      << " within " << 100.0 * options.max_gravity_norm_error
+      << "% (inconsistent visual scale, poses or IMU data)";
+  return msg.str();
+}
+
 // Known parts of the two equation blocks of one interval, in frame r:
 //   v_k T + 0.5 g T^2 = s dp_vis + dp_known - R_k dp_k,   v_k+1 - v_k - g T = R_k dv_k
 // with s the scale of the visual translation dp_vis (1 for metric vision) and dp_known the
@@ -249,13 +260,8 @@ AlignmentResult VisualInertialAlignment(const std::vector<AlignmentFrame>& frame
     return Fail(result, "degenerate linear system for velocities and gravity");
   }
   Vector3d g = x.tail<3>();
-  const double norm_error = std::abs(g.norm() - magnitude) / magnitude;
-  if (!(norm_error <= options.max_gravity_norm_error)) {
-    std::ostringstream msg;
-    msg << "unconstrained gravity estimate has norm " << g.norm() << " m/s^2, expected "
-        << magnitude << " within " << 100.0 * options.max_gravity_norm_error
-        << "% (inconsistent visual scale, poses or IMU data)";
-    return Fail(result, msg.str());
+  if (const std::string why = GravityNormFailure(g, magnitude, options); !why.empty()) {
+    return Fail(result, why);
   }
   g *= magnitude / g.norm();
 
@@ -349,13 +355,8 @@ ScaledAlignmentResult ScaledVisualInertialAlignment(const std::vector<Pose3>& T_
     return Fail(result, "unconstrained scale estimate " + std::to_string(s) +
                             ": expected a positive value (too little motion or wrong poses)");
   }
-  const double norm_error = std::abs(g.norm() - magnitude) / magnitude;
-  if (!(norm_error <= options.max_gravity_norm_error)) {
-    std::ostringstream msg;
-    msg << "unconstrained gravity estimate has norm " << g.norm() << " m/s^2, expected "
-        << magnitude << " within " << 100.0 * options.max_gravity_norm_error
-        << "% (inconsistent visual poses or IMU data)";
-    return Fail(result, msg.str());
+  if (const std::string why = GravityNormFailure(g, magnitude, options); !why.empty()) {
+    return Fail(result, why);
   }
 
   // Gauss-Newton on the sphere: the scale couples the position rows, so unlike the metric case
