@@ -5,9 +5,11 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <unordered_map>
 #include <unordered_set>
 
 #include <ceres/loss_function.h>
+#include <ceres/ordered_groups.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 #include <spdlog/spdlog.h>
@@ -464,16 +466,7 @@ void Estimator::TriangulateFeatures() {
 }
 
 void Estimator::Solve() {
-  ceres::Problem::Options problem_options;
-  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
   std::vector<FactorSpec> specs;
-  for (const auto& f : window_) {
-    problem.AddParameterBlock(f->pose, 7, &pose_manifold_);
-    problem.AddParameterBlock(f->speed_bias, 9);
-  }
   for (std::size_t i = 0; i + 1 < window_.size(); ++i) {
     Frame& a = *window_[i];
     Frame& b = *window_[i + 1];
@@ -496,21 +489,68 @@ void Estimator::Solve() {
     specs.push_back(
         {std::make_unique<MarginalizationFactor>(prior_), nullptr, prior_->KeptAddresses(), {}});
   }
-  for (const FactorSpec& s : specs) {
-    problem.AddResidualBlock(s.cost.get(), const_cast<ceres::LossFunction*>(s.loss), s.blocks);
+
+  // The solve runs on a copy of the states in one contiguous buffer, laid out in a fixed order
+  // (frames in window order, then modules, then inverse depths in feature order). Ceres orders
+  // the blocks of an elimination group by address; with heap addresses that order, and so the
+  // rounding of the result, would change from process to process.
+  struct Slot {
+    double* state;
+    int size;
+    bool pose;
+  };
+  std::vector<Slot> slots;
+  for (const auto& f : window_) {
+    slots.push_back({f->pose, 7, true});
+    slots.push_back({f->speed_bias, 9, false});
+  }
+  for (const auto& mod : modules_) {
+    slots.push_back({mod->ext0, 7, true});
+    if (mod->stereo) slots.push_back({mod->ext1, 7, true});
+    slots.push_back({mod->td, 1, false});
+  }
+  const std::size_t first_depth = slots.size();
+  for (auto& [key, feature] : features_) {
+    if (feature.active) slots.push_back({feature.rho, 1, false});
+  }
+  std::size_t total = 0;
+  for (const Slot& slot : slots) total += static_cast<std::size_t>(slot.size);
+  std::vector<double> arena(total);
+  std::unordered_map<const double*, double*> in_arena;
+  std::size_t offset = 0;
+  for (const Slot& slot : slots) {
+    std::copy(slot.state, slot.state + slot.size, arena.data() + offset);
+    in_arena.emplace(slot.state, arena.data() + offset);
+    offset += static_cast<std::size_t>(slot.size);
+  }
+
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::Solver::Options options;
+  options.linear_solver_ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (std::size_t k = 0; k < slots.size(); ++k) {
+    double* block = in_arena.at(slots[k].state);
+    problem.AddParameterBlock(block, slots[k].size, slots[k].pose ? &pose_manifold_ : nullptr);
+    options.linear_solver_ordering->AddElementToGroup(block, k >= first_depth ? 0 : 1);
+  }
+  for (FactorSpec& spec : specs) {
+    for (double*& block : spec.blocks) block = in_arena.at(block);
+    problem.AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
+                             spec.blocks);
   }
   for (const auto& mod : modules_) {
     for (double* ext : {mod->ext0, mod->ext1}) {
-      if (!problem.HasParameterBlock(ext)) continue;
-      problem.SetManifold(ext, &pose_manifold_);
-      if (!config_.backend.estimate_extrinsic) problem.SetParameterBlockConstant(ext);
+      const auto it = in_arena.find(ext);
+      if (it != in_arena.end() && !config_.backend.estimate_extrinsic) {
+        problem.SetParameterBlockConstant(it->second);
+      }
     }
-    if (problem.HasParameterBlock(mod->td) && !config_.backend.estimate_td) {
-      problem.SetParameterBlockConstant(mod->td);
-    }
+    if (!config_.backend.estimate_td) problem.SetParameterBlockConstant(in_arena.at(mod->td));
   }
 
-  ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.trust_region_strategy_type = ceres::DOGLEG;
   options.max_num_iterations = config_.backend.max_solver_iterations;
@@ -522,6 +562,10 @@ void Estimator::Solve() {
   ceres::Solver::Summary summary;
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
   ceres::Solve(options, &problem, &summary);
+  for (const Slot& slot : slots) {
+    const double* solved = in_arena.at(slot.state);
+    std::copy(solved, solved + slot.size, slot.state);
+  }
   RestoreGauge(oldest_before);
 }
 

@@ -119,8 +119,32 @@ TEST(VioEndToEnd, CiFlightMeetsAteBoundThatImuOnlyMisses) {
   EXPECT_GT(ate_imu_only, kCiAteBound) << "the bound does not need vision";
   RecordProperty("ate_m", std::to_string(ate));
   RecordProperty("ate_imu_only_m", std::to_string(ate_imu_only));
-  std::cout << "ci_flight ATE " << ate << " m, IMU-rate output " << ate_imu_rate
-            << " m, IMU only " << ate_imu_only << " m\n";
+  std::cout << "ci_flight ATE " << ate << " m, IMU-rate output " << ate_imu_rate << " m, IMU only "
+            << ate_imu_only << " m\n";
+}
+
+// The same flight with only the monocular front camera: visual SfM + scaled alignment
+// (measured: initialized during take-off at 2.25 s, ATE 0.079 m).
+TEST(VioEndToEnd, CiFlightMonocularCameraAloneInitializesAndTracks) {
+  const std::string dir = testing::MakeTempDir("vio_ci_flight_mono");
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim::RunSimulation(sim::LoadScenario("ci_flight"), sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto source = OpenAslDataset(dir, rig);
+  RunOptions options;
+  options.cameras = {rig.ModuleIndex("front")};
+  ASSERT_GE(options.cameras.front(), 0);
+  ASSERT_EQ(rig.modules[options.cameras.front()].type, ModuleType::kMono);
+  const RunResult result = RunVio(source.get(), rig, config, options);
+  EXPECT_EQ(result.backend.initializations, 1);
+  EXPECT_EQ(result.backend.resets, 0);
+  ASSERT_GT(result.trajectory.size(), 400u);
+  const double ate = PosYawAte(GroundTruthTrajectory(dir), result.trajectory);
+  EXPECT_LT(ate, 0.15);
+  std::cout << "ci_flight, front camera only: ATE " << ate << " m\n";
 }
 
 TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {
