@@ -66,6 +66,21 @@ TEST_F(RunCli, WritesTrajectoryStatesAndSummary) {
             trajectory.size() + 1);
 }
 
+// Sequential mode is deterministic across processes too (heap addresses differ between them).
+TEST_F(RunCli, TwoRunsWriteIdenticalFiles) {
+  std::string trajectory[2], states[2];
+  for (int k = 0; k < 2; ++k) {
+    const std::string out = Dir() + "/repeat" + std::to_string(k);
+    ASSERT_EQ(RunVinsm("run --quiet --dataset " + Dir() + "/data --out " + out, out + ".log"), 0)
+        << ReadFile(out + ".log");
+    trajectory[k] = ReadFile(out + "/trajectory.tum");
+    states[k] = ReadFile(out + "/states.csv");
+  }
+  EXPECT_FALSE(trajectory[0].empty());
+  EXPECT_TRUE(trajectory[0] == trajectory[1]);
+  EXPECT_TRUE(states[0] == states[1]);
+}
+
 TEST_F(RunCli, CamerasSelectsModulesByIdOrIndex) {
   for (const std::string& cameras : {std::string("top,down"), std::string("1,2")}) {
     const std::string out = Dir() + "/sub_" + cameras;
