@@ -3,12 +3,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <numeric>
 #include <sstream>
 
 #include <fmt/format.h>
 
 #include "commands.h"
+#include "timing_summary.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
@@ -58,20 +58,6 @@ std::vector<int> ParseCameras(const std::string& text, const RigConfig& rig) {
   return out;
 }
 
-struct Quantiles {
-  double mean = 0.0, p95 = 0.0, max = 0.0;
-};
-
-Quantiles Summarize(std::vector<double> v) {
-  Quantiles q;
-  if (v.empty()) return q;
-  std::sort(v.begin(), v.end());
-  q.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-  q.p95 = v[static_cast<std::size_t>(0.95 * static_cast<double>(v.size() - 1))];
-  q.max = v.back();
-  return q;
-}
-
 // Every output state with velocity and biases: "t, module, p, q_xyzw, v, ba, bg" (SI units).
 void WriteStates(const RunResult& r, const std::string& path) {
   std::ofstream out(path);
@@ -88,7 +74,7 @@ void WriteStates(const RunResult& r, const std::string& path) {
   }
 }
 
-void WriteSummary(const RunResult& r, const std::string& path) {
+void WriteSummary(const RunResult& r, const TimingSummary& q, const std::string& path) {
   JsonWriter json;
   json.BeginObject();
   json.Key("initializations");
@@ -125,7 +111,6 @@ void WriteSummary(const RunResult& r, const std::string& path) {
     json.EndObject();
   }
   json.EndObject();
-  const Quantiles q = Summarize(r.backend.solver_ms);
   json.Key("solver_ms");
   json.BeginObject(true);
   json.Key("mean");
@@ -185,9 +170,9 @@ int RunRun(const RunArgs& args) {
   WriteTrajectory(args.out + "/trajectory.tum", result.trajectory, TrajectoryFormat::kTum);
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
-  WriteSummary(result, args.out + "/summary.json");
+  const TimingSummary q = SummarizeTimes(result.backend.solver_ms);
+  WriteSummary(result, q, args.out + "/summary.json");
 
-  const Quantiles q = Summarize(result.backend.solver_ms);
   std::cout << fmt::format(
       "{} poses, {} initialization(s), {} reset(s), back end {:.1f} ms mean "
       "({:.1f} p95), {:.1f} s wall\n",

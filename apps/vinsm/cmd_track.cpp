@@ -2,13 +2,13 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
-#include <numeric>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <fmt/format.h>
 
 #include "commands.h"
+#include "timing_summary.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
@@ -152,11 +152,9 @@ int RunTrack(const TrackArgs& args) {
   for (std::size_t i = 0; i < stats.size(); ++i) {
     ModuleStats& s = stats[i];
     const double n = std::max(1, s.frames);
-    std::sort(s.ms.begin(), s.ms.end());
-    const double mean_ms =
-        s.ms.empty() ? 0.0 : std::accumulate(s.ms.begin(), s.ms.end(), 0.0) / s.ms.size();
-    const double p95 =
-        s.ms.empty() ? 0.0 : s.ms[static_cast<std::size_t>(0.95 * (s.ms.size() - 1))];
+    const TimingSummary times = SummarizeTimes(s.ms);
+    const double mean_ms = times.mean;
+    const double p95 = times.p95;
     const double mean_len = s.features_sum > 0 ? s.track_length_sum / s.features_sum : 0.0;
     json.Key(rig.modules[i].id);
     json.BeginObject(true);

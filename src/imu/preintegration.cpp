@@ -17,13 +17,13 @@ namespace {
 using Matrix3d = Eigen::Matrix3d;
 using Vector3d = Eigen::Vector3d;
 
-// Measurement linearly interpolated at t_ns between two stamped samples (t0 < t1).
+// The preintegration's form of InterpolateImu.
 Preintegration::Sample InterpolateSample(const ImuSample& s0, const ImuSample& s1,
                                          std::int64_t t_ns) {
-  const double alpha = static_cast<double>(t_ns - s0.t_ns) / static_cast<double>(s1.t_ns - s0.t_ns);
+  const ImuSample at = InterpolateImu(s0, s1, t_ns);
   Preintegration::Sample out;
-  out.acc = s0.accel + alpha * (s1.accel - s0.accel);
-  out.gyro = s0.gyro + alpha * (s1.gyro - s0.gyro);
+  out.acc = at.accel;
+  out.gyro = at.gyro;
   return out;
 }
 
@@ -282,8 +282,8 @@ Matrix15d Preintegration::SqrtInformation() const {
                 "densities)");
   }
   const Vector15d d = diag.cwiseSqrt().cwiseInverse();
-  const Matrix15d correlation = d.asDiagonal() * covariance_ * d.asDiagonal() +
-                                kCorrelationFloor * Matrix15d::Identity();
+  const Matrix15d correlation =
+      d.asDiagonal() * covariance_ * d.asDiagonal() + kCorrelationFloor * Matrix15d::Identity();
   const Eigen::LLT<Matrix15d> cov_llt(correlation);
   if (cov_llt.info() != Eigen::Success) {
     throw Error("Preintegration over " + std::to_string(sum_dt_) +

@@ -67,13 +67,8 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
                                     [&](const ImuSample& s) { return s.t_ns >= e.t_ns; });
     if (after == recent.end()) return;
     ImuSample at = *after;
-    if (after != recent.begin() && after->t_ns > e.t_ns) {
-      const ImuSample& before = *(after - 1);
-      const double a = static_cast<double>(e.t_ns - before.t_ns) /
-                       static_cast<double>(after->t_ns - before.t_ns);
-      at.accel = (1.0 - a) * before.accel + a * after->accel;
-      at.gyro = (1.0 - a) * before.gyro + a * after->gyro;
-    }
+    if (after != recent.begin() && after->t_ns > e.t_ns)
+      at = InterpolateImu(*(after - 1), *after, e.t_ns);
     at.t_ns = e.t_ns;
     propagator.Reset(e.state, at);
     for (auto it = after; it != recent.end(); ++it) propagator.Propagate(*it);

@@ -13,6 +13,7 @@
 #include "vinsm/eval/evaluate.h"
 #include "vinsm/imu/imu_propagator.h"
 #include "vinsm/io/asl.h"
+#include "vinsm/io/trajectory.h"
 #include "vinsm/pipeline/vio_runner.h"
 #include "vinsm/sim/scenario.h"
 #include "vinsm/sim/simulator.h"
@@ -25,12 +26,8 @@ constexpr double kCiAteBound = 0.05;
 
 Trajectory GroundTruthTrajectory(const std::string& dir) {
   Diagnostics diag;
-  Trajectory out;
-  for (const GroundTruthState& s :
-       ReadAslGroundTruth(dir + "/mav0/state_groundtruth_estimate0/data.csv", &diag)) {
-    out.push_back({NsToSec(s.t_ns), s.T_w_b});
-  }
-  return out;
+  return ReadTrajectory(dir + "/mav0/state_groundtruth_estimate0/data.csv",
+                        TrajectoryFormat::kEuroc, &diag);
 }
 
 double PosYawAte(const Trajectory& ref, const Trajectory& est) {

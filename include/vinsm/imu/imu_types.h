@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 
 #include "vinsm/config/rig_config.h"
+#include "vinsm/core/types.h"
 
 namespace vinsm {
 
@@ -37,5 +38,16 @@ struct ImuState {
   Eigen::Vector3d ba = Eigen::Vector3d::Zero();
   Eigen::Vector3d bg = Eigen::Vector3d::Zero();
 };
+
+/// The measurement linearly interpolated at t_ns between two stamped samples
+/// (s0.t_ns < s1.t_ns), stamped t_ns: frames need not fall on IMU stamps.
+inline ImuSample InterpolateImu(const ImuSample& s0, const ImuSample& s1, std::int64_t t_ns) {
+  const double alpha = static_cast<double>(t_ns - s0.t_ns) / static_cast<double>(s1.t_ns - s0.t_ns);
+  ImuSample out;
+  out.t_ns = t_ns;
+  out.accel = s0.accel + alpha * (s1.accel - s0.accel);
+  out.gyro = s0.gyro + alpha * (s1.gyro - s0.gyro);
+  return out;
+}
 
 }  // namespace vinsm
