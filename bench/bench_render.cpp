@@ -1,5 +1,6 @@
-// Renderer throughput: 640x480 pinhole-radtan frames per second (single thread per render, as
-// the simulator renders cameras in parallel itself), scene building, PNG encoding of a frame.
+// Renderer throughput: 640x480 pinhole-radtan frames per second of every default scene, one
+// thread per render (the simulator renders frames in parallel itself), with depth; `fps` is per
+// CPU second. Scene building and PNG encoding of a frame are timed separately.
 
 #include <cmath>
 #include <string>
@@ -82,6 +83,7 @@ void BM_Render(benchmark::State& state, const std::string& kind, int supersample
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK_CAPTURE(BM_Render, box_room, std::string("box_room"), 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Render, corridor, std::string("corridor"), 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Render, hall, std::string("hall"), 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Render, vent_pipe, std::string("vent_pipe"), 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Render, box_room_supersample2, std::string("box_room"), 2)

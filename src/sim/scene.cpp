@@ -31,6 +31,12 @@ constexpr int kMarkGrid = 64;
 // 4x4 supersampled area average (measured: mean |diff| 3.9 -> 2.4 grey levels after a sigma-2
 // blur) without visible aliasing (KLT error unchanged).
 constexpr float kLodBias = -0.5f;  // mark corners on multiples: exact on 7 mip levels
+// Anisotropic filtering of planes: above this ratio of the footprint's axes (1 / cos(incidence))
+// a pixel takes several taps along the major axis, at most kMaxTaps (floors and walls seen at
+// grazing angles otherwise blur across the major axis into streaks). Cylinders stay isotropic:
+// inside the pipe nearly every pixel is grazing and the taps would cost the frame rate.
+constexpr float kAnisoStart = 1.5f;
+constexpr int kMaxTaps = 2;
 
 /// How a surface maps world points to texel coordinates.
 enum class Mapping : std::uint8_t {
@@ -41,6 +47,8 @@ enum class Mapping : std::uint8_t {
   kCylinderX,  ///< cylinder along x (pipe): u from x, v around
 };
 
+constexpr bool IsPlane(Mapping m) { return m <= Mapping::kPlaneZ; }
+
 struct Surface {
   Mapping mapping = Mapping::kPlaneZ;
   bool poor = false;
@@ -49,6 +57,7 @@ struct Surface {
   float ou = 0.0f, ov = 0.0f;  ///< texel offsets
   float log2_scale = 0.0f;     ///< log2(max(su, sv)): angular footprint -> mip level
   float c0 = 0.0f, c1 = 0.0f, radius = 0.0f;  ///< cylinder axis (x, y) or (y, z), radius
+  float inv_radius = 0.0f;
 };
 
 /// Axis-aligned solid box; face f = 2 * axis + (max side) has surface surface0 + f.
@@ -72,6 +81,16 @@ struct Hit {
   int surface = -1;
 };
 
+/// Non-zero components keep the slab test free of 0 * inf.
+Vec3f SafeInverse(const Vec3f& d) {
+  Vec3f inv;
+  for (int k = 0; k < 3; ++k) {
+    const float c = std::abs(d[k]) < 1e-20f ? (d[k] < 0.0f ? -1e-20f : 1e-20f) : d[k];
+    inv[k] = 1.0f / c;
+  }
+  return inv;
+}
+
 inline float FastGaussian(std::uint64_t r) {
   // Irwin-Hall: the sum of four 16-bit uniforms, scaled to unit variance. Tails stop at 3.46
   // sigma, irrelevant for sensor noise and an order of magnitude cheaper than Box-Muller.
@@ -83,6 +102,8 @@ inline float FastGaussian(std::uint64_t r) {
 
 /// atan2 to about 1e-7 rad (1e-4 texel around a 1 m cylinder at 400 texels/m) at a fraction of
 /// libm's cost: octant reduction and the polynomial of Abramowitz & Stegun 4.4.49 on [0, 1].
+/// The octant fix-ups are arithmetic, not branches: around a cylinder they flip from pixel to
+/// pixel and mispredicted branches cost more than the polynomial.
 inline float FastAtan2(float y, float x) {
   const float ax = std::abs(x), ay = std::abs(y);
   const float hi = std::max(ax, ay), lo = std::min(ax, ay);
@@ -96,9 +117,12 @@ inline float FastAtan2(float y, float x) {
                      s * (-0.1390853351f +
                           s * (0.0964200441f +
                                s * (-0.0559098861f + s * (0.0218612288f - 0.0040540580f * s)))))));
-  if (ay > ax) r = 1.57079632679f - r;
-  if (x < 0.0f) r = 3.14159265359f - r;
-  return y < 0.0f ? -r : r;
+  // r -> pi/2 - r when |y| > |x|, then r -> pi - r when x < 0 (exact for the 0/1 factors).
+  const float swap = static_cast<float>(ay > ax);
+  r = swap * 1.57079632679f + (1.0f - 2.0f * swap) * r;
+  const float left = static_cast<float>(x < 0.0f);
+  r = left * 3.14159265359f + (1.0f - 2.0f * left) * r;
+  return std::copysign(r, y);
 }
 
 int RoundUpToQuantum(double texels, int max_side) {
@@ -166,9 +190,9 @@ class SceneImpl final : public Scene {
                      const Eigen::Vector3d& hi);
 
   // ---- casting ----
-  void CastEnclosure(const Vec3f& o, const Vec3f& d, const Vec3f& inv, Hit* hit) const;
-  void CastObstacles(const Vec3f& o, const Vec3f& d, const Vec3f& inv, const std::uint16_t* boxes,
-                     int num_boxes, const std::uint16_t* pillars, int num_pillars, Hit* hit) const;
+  void CastEnclosure(const Vec3f& o, const Vec3f& d, Hit* hit) const;
+  void CastObstacles(const Vec3f& o, const Vec3f& d, const std::uint16_t* boxes, int num_boxes,
+                     const std::uint16_t* pillars, int num_pillars, Hit* hit) const;
   float Shade(const Vec3f& o, const Vec3f& d, const Hit& hit, float footprint) const;
 
   SceneSpec spec_;
@@ -343,6 +367,7 @@ void SceneImpl::BuildPipe() {
   surfaces_[wall].c0 = pipe_cy_;
   surfaces_[wall].c1 = pipe_cz_;
   surfaces_[wall].radius = pipe_r_;
+  surfaces_[wall].inv_radius = 1.0f / pipe_r_;
   AddSurface(Mapping::kPlaneX, 2.0 * r, 2.0 * r, IsPoor("end_xmin"), false, false);
   AddSurface(Mapping::kPlaneX, 2.0 * r, 2.0 * r, IsPoor("end_xmax"), false, false);
 }
@@ -383,6 +408,7 @@ void SceneImpl::AddPillar(double cx, double cy, double r) {
   surfaces_[p.surface].c0 = p.cx;
   surfaces_[p.surface].c1 = p.cy;
   surfaces_[p.surface].radius = p.r;
+  surfaces_[p.surface].inv_radius = 1.0f / p.r;
   pillars_.push_back(p);
 }
 
@@ -570,49 +596,59 @@ double SceneImpl::Clearance(const Eigen::Vector3d& p) const {
 
 // ---- casting -----------------------------------------------------------------------------------
 
-void SceneImpl::CastEnclosure(const Vec3f& o, const Vec3f& d, const Vec3f& inv, Hit* hit) const {
+void SceneImpl::CastEnclosure(const Vec3f& o, const Vec3f& d, Hit* hit) const {
   if (pipe_) {
     const float oy = o.y() - pipe_cy_, oz = o.z() - pipe_cz_;
     const float a = d.y() * d.y() + d.z() * d.z();
     float t_wall = kInf;
     if (a > 1e-12f) {
       // Closest approach to the axis first: numerically stable far root.
-      const float tc = -(oy * d.y() + oz * d.z()) / a;
+      const float inv_a = 1.0f / a;
+      const float tc = -(oy * d.y() + oz * d.z()) * inv_a;
       const float qy = oy + tc * d.y(), qz = oz + tc * d.z();
       const float h2 = pipe_r_ * pipe_r_ - (qy * qy + qz * qz);
-      if (h2 >= 0.0f) t_wall = tc + std::sqrt(h2 / a);
+      if (h2 >= 0.0f) t_wall = tc + std::sqrt(h2 * inv_a);
     }
-    const float t_cap = ((d.x() > 0.0f ? room_hi_.x() : room_lo_.x()) - o.x()) * inv.x();
-    if (t_cap < t_wall) {
-      hit->t = t_cap;
+    // The cap ahead is nearer when its distance along x is below t_wall |d.x|: divide only then.
+    const float n_cap = d.x() > 0.0f ? room_hi_.x() - o.x() : o.x() - room_lo_.x();
+    const float a_cap = std::abs(d.x());
+    if (n_cap < t_wall * a_cap) {
+      hit->t = n_cap / a_cap;
       hit->surface = enclosure_surface0_ + (d.x() > 0.0f ? 2 : 1);
     } else {
       hit->t = t_wall;
       hit->surface = enclosure_surface0_;
     }
   } else {
-    const float tx = ((d.x() > 0.0f ? room_hi_.x() : room_lo_.x()) - o.x()) * inv.x();
-    const float ty = ((d.y() > 0.0f ? room_hi_.y() : room_lo_.y()) - o.y()) * inv.y();
-    const float tz = ((d.z() > 0.0f ? room_hi_.z() : room_lo_.z()) - o.z()) * inv.z();
+    // Distance to the wall ahead along each axis over the speed along it; the nearest wall by
+    // cross-multiplication (n_i / a_i < n_j / a_j <=> n_i a_j < n_j a_i for a >= 0), so that
+    // only the hit needs a division.
+    const float nx = d.x() > 0.0f ? room_hi_.x() - o.x() : o.x() - room_lo_.x();
+    const float ny = d.y() > 0.0f ? room_hi_.y() - o.y() : o.y() - room_lo_.y();
+    const float nz = d.z() > 0.0f ? room_hi_.z() - o.z() : o.z() - room_lo_.z();
+    const float ax = std::abs(d.x()), ay = std::abs(d.y()), az = std::abs(d.z());
     int axis = 0;
-    float t = tx;
-    if (ty < t) {
-      t = ty;
+    float n = nx, a = ax;
+    if (ny * a < n * ay) {
+      n = ny;
+      a = ay;
       axis = 1;
     }
-    if (tz < t) {
-      t = tz;
+    if (nz * a < n * az) {
+      n = nz;
+      a = az;
       axis = 2;
     }
-    hit->t = t;
+    hit->t = n / a;
     hit->surface = enclosure_surface0_ + 2 * axis + (d[axis] > 0.0f ? 1 : 0);
   }
   if (!(hit->t > 0.0f)) hit->surface = -1;  // camera outside the enclosure
 }
 
-void SceneImpl::CastObstacles(const Vec3f& o, const Vec3f& d, const Vec3f& inv,
-                              const std::uint16_t* boxes, int num_boxes,
-                              const std::uint16_t* pillars, int num_pillars, Hit* hit) const {
+void SceneImpl::CastObstacles(const Vec3f& o, const Vec3f& d, const std::uint16_t* boxes,
+                              int num_boxes, const std::uint16_t* pillars, int num_pillars,
+                              Hit* hit) const {
+  const Vec3f inv = num_boxes > 0 ? SafeInverse(d) : Vec3f::Zero();
   for (int k = 0; k < num_boxes; ++k) {
     const Box& b = boxes_[boxes[k]];
     // Slab test (Kay & Kajiya); the entry face is the axis of the largest near distance.
@@ -657,28 +693,36 @@ void SceneImpl::CastObstacles(const Vec3f& o, const Vec3f& d, const Vec3f& inv,
 float SceneImpl::Shade(const Vec3f& o, const Vec3f& d, const Hit& hit, float footprint) const {
   const Surface& s = surfaces_[hit.surface];
   const Vec3f p = o + hit.t * d;
-  float u, v, cos_inc;
+  // (u, v): texel coordinates of the hit; on planes (mu, mv): texels per metre of ray travel
+  // along the surface, i.e. the direction of the footprint ellipse's major axis in texture space.
+  float u, v, cos_inc, mu = 0.0f, mv = 0.0f;
   switch (s.mapping) {
     case Mapping::kPlaneX:
       u = p.y() * s.su + s.ou;
       v = p.z() * s.sv + s.ov;
+      mu = d.y() * s.su;
+      mv = d.z() * s.sv;
       cos_inc = std::abs(d.x());
       break;
     case Mapping::kPlaneY:
       u = p.z() * s.su + s.ou;
       v = p.x() * s.sv + s.ov;
+      mu = d.z() * s.su;
+      mv = d.x() * s.sv;
       cos_inc = std::abs(d.y());
       break;
     case Mapping::kPlaneZ:
       u = p.x() * s.su + s.ou;
       v = p.y() * s.sv + s.ov;
+      mu = d.x() * s.su;
+      mv = d.y() * s.sv;
       cos_inc = std::abs(d.z());
       break;
     case Mapping::kCylinderZ: {
       const float rx = p.x() - s.c0, ry = p.y() - s.c1;
       u = FastAtan2(ry, rx) * s.radius * s.su + s.ou;
       v = p.z() * s.sv + s.ov;
-      cos_inc = std::abs(rx * d.x() + ry * d.y()) / s.radius;
+      cos_inc = std::abs(rx * d.x() + ry * d.y()) * s.inv_radius;
       break;
     }
     case Mapping::kCylinderX:
@@ -686,36 +730,48 @@ float SceneImpl::Shade(const Vec3f& o, const Vec3f& d, const Hit& hit, float foo
       const float ry = p.y() - s.c0, rz = p.z() - s.c1;
       u = p.x() * s.su + s.ou;
       v = FastAtan2(rz, ry) * s.radius * s.sv + s.ov;
-      cos_inc = std::abs(ry * d.y() + rz * d.z()) / s.radius;
+      cos_inc = std::abs(ry * d.y() + rz * d.z()) * s.inv_radius;
       break;
     }
   }
-  // Pixel footprint on the surface in texels: distance * angular size / cos(incidence).
-  const float footprint_m = hit.t * footprint / std::max(cos_inc, 0.02f);
-  const float lambda = FastLog2(footprint_m) + s.log2_scale + kLodBias;
-  return textures_[s.texture].Sample(u, v, lambda);
-}
-
-/// Non-zero components keep the slab test free of 0 * inf.
-Vec3f SafeInverse(const Vec3f& d) {
-  Vec3f inv;
-  for (int k = 0; k < 3; ++k) {
-    const float c = std::abs(d[k]) < 1e-20f ? (d[k] < 0.0f ? -1e-20f : 1e-20f) : d[k];
-    inv[k] = 1.0f / c;
+  const MipTexture& tex = textures_[s.texture];
+  // The pixel footprint (width `width` across the ray) lies on the surface as an ellipse: minor
+  // axis `width`, major axis width / cos(incidence) along (mu, mv).
+  const float width = hit.t * footprint;
+  const float ratio = 1.0f / std::max(cos_inc, 0.02f);
+  if (ratio <= kAnisoStart || !IsPlane(s.mapping)) {
+    return tex.Sample(u, v, FastLog2(width * ratio) + s.log2_scale + kLodBias);
   }
-  return inv;
+  // Anisotropic: taps along the major axis, each filtering an isotropic footprint of at most
+  // kAnisoStart minor axes (more when kMaxTaps cannot cover the major axis), so the filter width
+  // stays continuous in the incidence (the approach of hardware anisotropic filtering, cf. the
+  // EXT_texture_filter_anisotropic footprint approximation).
+  const int taps = std::min(kMaxTaps, 1 + static_cast<int>(ratio * (1.0f / kAnisoStart)));
+  const float major = width * ratio;
+  const float tap = std::max(width * kAnisoStart, major * (1.0f / kMaxTaps));
+  const float lambda = FastLog2(tap) + s.log2_scale + kLodBias;
+  // Tap spacing in texels: major / taps metres along the unit in-surface direction, whose
+  // length in (mu, mv) is sin(incidence).
+  const float sin_inc = std::sqrt(std::max(1.0f - cos_inc * cos_inc, 1e-6f));
+  const float step = major / (static_cast<float>(taps) * sin_inc);
+  const float su = mu * step, sv = mv * step;
+  float offset = 0.5f * static_cast<float>(1 - taps);
+  float sum = 0.0f;
+  for (int k = 0; k < taps; ++k, offset += 1.0f) {
+    sum += tex.Sample(u + offset * su, v + offset * sv, lambda);
+  }
+  return sum * (1.0f / static_cast<float>(taps));
 }
 
 bool SceneImpl::Cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double footprint,
                      double* t, double* intensity) const {
   const Vec3f o = origin.cast<float>();
   const Vec3f d = dir.normalized().cast<float>();
-  const Vec3f inv = SafeInverse(d);
   Hit hit;
-  CastEnclosure(o, d, inv, &hit);
+  CastEnclosure(o, d, &hit);
   if (hit.surface < 0) return false;
-  CastObstacles(o, d, inv, all_boxes_.data(), static_cast<int>(all_boxes_.size()),
-                all_pillars_.data(), static_cast<int>(all_pillars_.size()), &hit);
+  CastObstacles(o, d, all_boxes_.data(), static_cast<int>(all_boxes_.size()), all_pillars_.data(),
+                static_cast<int>(all_pillars_.size()), &hit);
   *t = hit.t;
   *intensity = Shade(o, d, hit, static_cast<float>(footprint));
   return true;
@@ -800,11 +856,12 @@ void SceneImpl::Render(const CameraModel& camera, const Pose3& T_w_c, const Rend
           for (int s = 0; s < samples; ++s) {
             const float* dc = &grid->dir[3 * (i * samples + s)];
             const Vec3f d = Rf * Vec3f(dc[0], dc[1], dc[2]);
-            const Vec3f inv = SafeInverse(d);
             Hit hit;
-            CastEnclosure(o, d, inv, &hit);
+            CastEnclosure(o, d, &hit);
             if (hit.surface < 0) continue;
-            CastObstacles(o, d, inv, cand_boxes.data(), nb, cand_pillars.data(), np, &hit);
+            if (nb + np > 0) {
+              CastObstacles(o, d, cand_boxes.data(), nb, cand_pillars.data(), np, &hit);
+            }
             sum += Shade(o, d, hit, footprint);
             if (samples == 1) centre_hit = hit;
           }
@@ -816,10 +873,9 @@ void SceneImpl::Render(const CameraModel& camera, const Pose3& T_w_c, const Rend
           const float* dc = &centre->dir[3 * i];
           if (samples > 1) {
             const Vec3f d = Rf * Vec3f(dc[0], dc[1], dc[2]);
-            const Vec3f inv = SafeInverse(d);
-            CastEnclosure(o, d, inv, &centre_hit);
-            if (centre_hit.surface >= 0) {
-              CastObstacles(o, d, inv, cand_boxes.data(), nb, cand_pillars.data(), np, &centre_hit);
+            CastEnclosure(o, d, &centre_hit);
+            if (centre_hit.surface >= 0 && nb + np > 0) {
+              CastObstacles(o, d, cand_boxes.data(), nb, cand_pillars.data(), np, &centre_hit);
             }
           }
           // Camera-frame z of the hit: the ray is unit length in both frames.

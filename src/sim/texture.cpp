@@ -5,6 +5,7 @@
 #include <cassert>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <type_traits>
 
 #include <opencv2/imgproc.hpp>
@@ -167,43 +168,52 @@ double PowerLawSize(double lo, double hi, SimRng* rng) {
 
 }  // namespace
 
-MipTexture::MipTexture(const cv::Mat& level0) {
+MipTexture::MipTexture(const cv::Mat& level0)
+    : width_(level0.cols),
+      height_(level0.rows),
+      fw_(static_cast<float>(level0.cols)),
+      fh_(static_cast<float>(level0.rows)),
+      inv_w_(1.0f / fw_),
+      inv_h_(1.0f / fh_) {
   assert(level0.type() == CV_8UC1 && !level0.empty());
+  // Fixed-point level-0 coordinates up to the size must fit an int.
+  assert(std::max(width_, height_) < (1 << (31 - kFracBits)));
   std::vector<cv::Size> sizes{level0.size()};
   while (sizes.size() < 12) {
     const cv::Size s = sizes.back();
     if (s.width % 2 != 0 || s.height % 2 != 0 || std::min(s.width, s.height) < 4) break;
     sizes.emplace_back(s.width / 2, s.height / 2);
   }
-  images_.reserve(sizes.size());
+  storage_.resize(sizes.size());
+  cv::Mat level = level0;
   for (std::size_t l = 0; l < sizes.size(); ++l) {
-    if (l == 0) {
-      images_.push_back(level0.isContinuous() ? level0 : level0.clone());
-    } else {
+    if (l > 0) {
       // 2x2 box filter; the rounding offset alternates 1/2 so levels carry no mean bias.
-      const cv::Mat& up = images_.back();
       cv::Mat dst(sizes[l], CV_8UC1);
       for (int y = 0; y < dst.rows; ++y) {
-        const std::uint8_t* r0 = up.ptr<std::uint8_t>(2 * y);
-        const std::uint8_t* r1 = up.ptr<std::uint8_t>(2 * y + 1);
+        const std::uint8_t* r0 = level.ptr<std::uint8_t>(2 * y);
+        const std::uint8_t* r1 = level.ptr<std::uint8_t>(2 * y + 1);
         std::uint8_t* out = dst.ptr<std::uint8_t>(y);
         for (int x = 0; x < dst.cols; ++x) {
           const int sum = r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1];
           out[x] = static_cast<std::uint8_t>((sum + 1 + ((x + y) & 1)) >> 2);
         }
       }
-      images_.push_back(dst);
+      level = dst;
     }
-    Level lv;
-    lv.w = sizes[l].width;
-    lv.h = sizes[l].height;
-    lv.fw = static_cast<float>(lv.w);
-    lv.fh = static_cast<float>(lv.h);
-    lv.inv_w = 1.0f / lv.fw;
-    lv.inv_h = 1.0f / lv.fh;
-    lv.scale = std::ldexp(1.0f, -static_cast<int>(l));
-    lv.data = images_.back().data;
-    levels_.push_back(lv);
+    // Copy with a one-texel wrap border: bordered (x, y) holds texel (x - 1, y - 1) mod size.
+    const int w = level.cols, h = level.rows;
+    const std::size_t stride = static_cast<std::size_t>(w) + 2;
+    std::vector<std::uint8_t>& bordered = storage_[l];
+    bordered.resize(stride * (static_cast<std::size_t>(h) + 2));
+    for (int y = -1; y <= h; ++y) {
+      const std::uint8_t* src = level.ptr<std::uint8_t>((y + h) % h);
+      std::uint8_t* dst = &bordered[static_cast<std::size_t>(y + 1) * stride];
+      dst[0] = src[w - 1];
+      std::memcpy(dst + 1, src, static_cast<std::size_t>(w));
+      dst[w + 1] = src[0];
+    }
+    levels_.push_back({bordered.data(), static_cast<std::ptrdiff_t>(stride)});
   }
 }
 

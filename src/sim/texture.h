@@ -3,6 +3,7 @@
 // Procedural surface textures of the simulator and their trilinear (mip-mapped) sampling.
 // Internal to the sim module.
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -34,81 +35,78 @@ inline int FastFloor(float x) {
 /// A texture wrapping toroidally (u mod width, v mod height) with a box-filtered mip pyramid.
 /// Level l has texels 2^l times larger than level 0; trilinear filtering between levels gives
 /// alias-free minification (Williams, "Pyramidal parametrics", SIGGRAPH 1983).
+///
+/// Sampling is the renderer's inner loop, so it is branch-free: every level is stored with a
+/// one-texel wrap border on each side (a bilinear footprint never needs a modulo), and texel
+/// coordinates are fixed point with kFracBits fractional bits, so that one conversion at level 0
+/// gives every level's texel index and weights by shifts.
 class MipTexture {
  public:
   /// Takes the level-0 texels (CV_8UC1). Both dimensions must be divisible by 2^(levels-1) for
   /// the box filter to stay wrap-consistent; levels stop where a dimension becomes odd.
-  /// Shares level0's (continuous) buffer: the caller must not modify it afterwards.
   explicit MipTexture(const cv::Mat& level0);
-  // Levels point into images_: copying would alias, moving keeps the buffers.
+  // Levels point into storage_: copying would alias, moving keeps the buffers.
   MipTexture(const MipTexture&) = delete;
   MipTexture& operator=(const MipTexture&) = delete;
   MipTexture(MipTexture&&) = default;
   MipTexture& operator=(MipTexture&&) = default;
 
-  int width() const { return levels_.front().w; }
-  int height() const { return levels_.front().h; }
+  int width() const { return width_; }
+  int height() const { return height_; }
   int num_levels() const { return static_cast<int>(levels_.size()); }
 
   /// Trilinear sample at level-0 texel coordinates (u, v) (texel i covers [i, i+1)) for a pixel
   /// footprint of 2^lambda level-0 texels.
   float Sample(float u, float v, float lambda) const {
-    // Wrap once at level 0; every level then sees coordinates in [0, w_l) up to rounding.
-    const Level& l0 = levels_[0];
-    u -= l0.fw * static_cast<float>(FastFloor(u * l0.inv_w));
-    v -= l0.fh * static_cast<float>(FastFloor(v * l0.inv_h));
-    if (lambda <= 0.0f) return Bilinear(l0, u, v);
+    // Wrap once at level 0; rounding may leave u a hair outside [0, w]: clamp it in.
+    u -= fw_ * static_cast<float>(FastFloor(u * inv_w_));
+    v -= fh_ * static_cast<float>(FastFloor(v * inv_h_));
+    u = std::min(std::max(u, 0.0f), fw_);
+    v = std::min(std::max(v, 0.0f), fh_);
+    const auto fu = static_cast<std::uint32_t>(static_cast<int>(u * kOne));
+    const auto fv = static_cast<std::uint32_t>(static_cast<int>(v * kOne));
+    if (lambda <= 0.0f) return Bilinear(0, fu, fv);
     const int top = static_cast<int>(levels_.size()) - 1;
-    if (lambda >= static_cast<float>(top)) {
-      const Level& l = levels_[top];
-      return Bilinear(l, u * l.scale, v * l.scale);
-    }
+    if (lambda >= static_cast<float>(top)) return Bilinear(top, fu, fv);
     const int i = static_cast<int>(lambda);
     const float f = lambda - static_cast<float>(i);
-    const Level& a = levels_[i];
-    const Level& b = levels_[i + 1];
-    const float sa = Bilinear(a, u * a.scale, v * a.scale);
-    const float sb = Bilinear(b, u * b.scale, v * b.scale);
+    const float sa = Bilinear(i, fu, fv);
+    const float sb = Bilinear(i + 1, fu, fv);
     return sa + f * (sb - sa);
   }
 
  private:
+  static constexpr int kFracBits = 12;
+  static constexpr float kOne = static_cast<float>(1 << kFracBits);
+  static constexpr std::uint32_t kMask = (1u << kFracBits) - 1;
+
   struct Level {
-    int w, h;
-    float fw, fh, inv_w, inv_h;
-    float scale;  ///< 2^-l: level-0 texel coordinates to this level's
-    const std::uint8_t* data;
+    const std::uint8_t* data;  ///< texel (-1, -1) of the bordered level
+    std::ptrdiff_t stride;     ///< width + 2
   };
 
-  /// Bilinear lookup at this level's texel coordinates, already wrapped to about [0, w) x [0, h).
-  static float Bilinear(const Level& l, float x, float y) {
-    // Texel centres sit at i + 0.5.
-    x -= 0.5f;
-    y -= 0.5f;
-    int x0 = FastFloor(x);
-    int y0 = FastFloor(y);
-    const float ax = x - static_cast<float>(x0);
-    const float ay = y - static_cast<float>(y0);
-    if (x0 < 0) {
-      x0 += l.w;
-    } else if (x0 >= l.w) {
-      x0 -= l.w;
-    }
-    if (y0 < 0) {
-      y0 += l.h;
-    } else if (y0 >= l.h) {
-      y0 -= l.h;
-    }
-    const int x1 = x0 + 1 == l.w ? 0 : x0 + 1;
-    const int y1 = y0 + 1 == l.h ? 0 : y0 + 1;
-    const std::uint8_t* r0 = l.data + static_cast<std::ptrdiff_t>(y0) * l.w;
-    const std::uint8_t* r1 = l.data + static_cast<std::ptrdiff_t>(y1) * l.w;
-    const float top = static_cast<float>(r0[x0]) + ax * static_cast<float>(r0[x1] - r0[x0]);
-    const float bot = static_cast<float>(r1[x0]) + ax * static_cast<float>(r1[x1] - r1[x0]);
-    return top + ay * (bot - top);
+  /// Bilinear lookup at level l of level-0 fixed-point coordinates (fu, fv) in [0, w] x [0, h].
+  float Bilinear(int l, std::uint32_t fu, std::uint32_t fv) const {
+    const Level& lv = levels_[static_cast<std::size_t>(l)];
+    // Level-l coordinate, minus half a texel (centres sit at i + 0.5), plus one for the border:
+    // non-negative, so the shift is the floor.
+    constexpr std::uint32_t kHalf = 1u << (kFracBits - 1);
+    const std::uint32_t x = (fu >> l) + kHalf;
+    const std::uint32_t y = (fv >> l) + kHalf;
+    const std::uint8_t* p = lv.data + static_cast<std::ptrdiff_t>(y >> kFracBits) * lv.stride +
+                            static_cast<std::ptrdiff_t>(x >> kFracBits);
+    const std::uint32_t ax = x & kMask, ay = y & kMask;
+    const std::uint32_t bx = (1u << kFracBits) - ax, by = (1u << kFracBits) - ay;
+    const std::uint32_t top = p[0] * bx + p[1] * ax;
+    const std::uint32_t bot = p[lv.stride] * bx + p[lv.stride + 1] * ax;
+    // At most 255 * 2^24: fits 32 bits.
+    const std::uint32_t value = top * by + bot * ay;
+    return static_cast<float>(value) * (1.0f / static_cast<float>(1u << (2 * kFracBits)));
   }
 
-  std::vector<cv::Mat> images_;
+  int width_ = 0, height_ = 0;
+  float fw_ = 0, fh_ = 0, inv_w_ = 0, inv_h_ = 0;
+  std::vector<std::vector<std::uint8_t>> storage_;  ///< bordered levels, row-major
   std::vector<Level> levels_;
 };
 

@@ -488,8 +488,45 @@ TEST(Render, SupersamplingAgreesWithMipFiltering) {
   const double mean_abs = cv::norm(fa, fb, cv::NORM_L1) / a.total();
   std::printf("mip vs 4x4 supersampling after blur: mean |difference| %.2f grey levels\n",
               mean_abs);
-  EXPECT_LT(mean_abs, 3.5);  // 2x2 vs 4x4 supersampling: 1.1
+  EXPECT_LT(mean_abs, 3.5);  // measured 1.4 (2.4 before anisotropic taps); 2x2 vs 4x4: 1.1
   EXPECT_NEAR(cv::mean(a)[0], cv::mean(b)[0], 2.0);
+}
+
+/// Mean absolute Laplacian (3x3) over `roi`: how much fine detail an image keeps.
+double Detail(const cv::Mat& image, const cv::Rect& roi) {
+  cv::Mat lap;
+  cv::Laplacian(image, lap, CV_32F);
+  return cv::mean(cv::abs(lap(roi)))[0];
+}
+
+TEST(Render, GrazingFloorKeepsTheDetailOfSupersampling) {
+  const auto scene = BuildScene(RoomSpec(0));
+  const auto camera = Pinhole();
+  RenderOptions mip;
+  mip.noise_sigma = 0.0;
+  RenderOptions ss = mip;
+  ss.supersample = 4;
+  // 0.5 m above the floor, looking 8 deg down: the floor below the horizon is seen at 70-88 deg
+  // incidence, anisotropy 3 to 30.
+  const Pose3 T(Eigen::Quaterniond(LookRotation(Eigen::Vector3d(1.0, 0.1, -0.14), 0.0)),
+                Eigen::Vector3d(-3.0, 0.0, 0.5));
+  cv::Mat a, b;
+  scene->Render(*camera, T, mip, 1, &a, nullptr);
+  scene->Render(*camera, T, ss, 1, &b, nullptr);
+  const cv::Rect floor(40, 330, 560, 140);
+  const double ratio = Detail(a, floor) / Detail(b, floor);
+  cv::Mat fa, fb;
+  cv::GaussianBlur(a, fa, cv::Size(0, 0), 1.0);
+  cv::GaussianBlur(b, fb, cv::Size(0, 0), 1.0);
+  const double mean_abs = cv::norm(fa(floor), fb(floor), cv::NORM_L1) / floor.area();
+  std::printf("grazing floor: detail %.2f of 4x4 supersampling, mean |difference| %.2f\n", ratio,
+              mean_abs);
+  // Measured: isotropic filtering sized by the major axis kept 0.50 of the detail (mean
+  // |difference| 4.4), 2 anisotropic taps keep 0.68 (2.0). Aliasing would show as more detail
+  // than the area average.
+  EXPECT_GT(ratio, 0.6);
+  EXPECT_LT(ratio, 1.3);
+  EXPECT_LT(mean_abs, 3.0);
 }
 
 TEST(Render, ExposureGainScalesIntensity) {
