@@ -1,6 +1,7 @@
 #include "vinsm/frontend/feature_tracker.h"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 
@@ -16,6 +17,22 @@ namespace {
 // treated as covered: Shi-Tomasi would otherwise pick corners in pure sensor noise, because its
 // quality threshold is relative to the strongest corner of the same image.
 constexpr double kMinImageContrast = 3.0;
+
+// Epipolar search for stereo features whose first KLT attempt failed. The pyramid KLT is seeded
+// at one depth for all features; on slanted fine texture (a floor at 0.5-1.5 m) the coarse levels
+// carry no signal and the disparity of near points is tens of pixels off that seed. Correlating a
+// small patch along the epipolar curve finds a seed within a pixel or two, which full-resolution
+// KLT then refines. Half size of the correlation patch (9x9):
+constexpr int kZnccHalf = 4;
+// Minimum zero-mean normalized cross-correlation for a candidate (below: occluded or no match).
+constexpr double kMinZncc = 0.5;
+// Nearest depth searched (m). Closer than this the two views of a patch differ too much for a
+// translation-only match anyway.
+constexpr double kMinSearchDepth = 0.3;
+// A peak is ambiguous (repeated or random texture) when the runner-up reaches this fraction of it.
+constexpr double kMaxRunnerUpRatio = 0.9;
+// Search-seeded KLT must converge this close to its seed (pixels).
+constexpr double kMaxSeedMovePx = 3.0;
 
 bool InsideImage(const cv::Point2f& p, int width, int height, int border) {
   return p.x >= border && p.y >= border && p.x <= width - 1 - border && p.y <= height - 1 - border;
@@ -47,6 +64,8 @@ FeatureTracker::FeatureTracker(int module_index, const ModuleCalib& calib,
   if (calib.type == ModuleType::kStereo && calib.cam1 && calib.T_imu_cam1) {
     camera_right_ = MakeCameraModel(*calib.cam1, "module " + calib.id + " cam1");
     T_c0_c1_ = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
+    T_c1_c0_ = T_c0_c1_.Inverse();
+    essential_ = Skew(T_c0_c1_.p) * T_c0_c1_.R();
   }
   if (options_.clahe) clahe_ = cv::createCLAHE(3.0, cv::Size(8, 8));
 }
@@ -111,7 +130,7 @@ FrameMeasurement FeatureTracker::Process(const CameraFrame& frame, int budget, i
     if (tr.length > 1 && dt > 0.0) obs.velocity = (tr.xy - tr.prev_xy) / dt;
     out.features.push_back(obs);
   }
-  if (camera_right_ && !frame.image_right.empty()) MatchStereo(frame.image_right, &out);
+  if (camera_right_ && !frame.image_right.empty()) MatchStereo(frame.image_right, &tracks, &out);
   if (calib_.type == ModuleType::kRgbd && !frame.depth.empty()) LookUpDepth(frame.depth, &out);
 
   tracks_ = std::move(tracks);
@@ -141,15 +160,14 @@ const cv::Mat& FeatureTracker::PrepareGrey(const cv::Mat& image, cv::Mat* buffer
 }
 
 void FeatureTracker::TrackForwardBackward(const std::vector<cv::Mat>& from,
-                                          const std::vector<cv::Mat>& to, bool backward) {
-  cv::calcOpticalFlowPyrLK(from, to, pts_a_, pts_b_, status_, err_, klt_window_,
-                           options_.klt_pyramid_levels, klt_criteria_,
-                           cv::OPTFLOW_USE_INITIAL_FLOW);
+                                          const std::vector<cv::Mat>& to, bool backward,
+                                          int levels) {
+  cv::calcOpticalFlowPyrLK(from, to, pts_a_, pts_b_, status_, err_, klt_window_, levels,
+                           klt_criteria_, cv::OPTFLOW_USE_INITIAL_FLOW);
   if (!backward) return;
   pts_c_ = pts_a_;
-  cv::calcOpticalFlowPyrLK(to, from, pts_b_, pts_c_, status_back_, err_, klt_window_,
-                           options_.klt_pyramid_levels, klt_criteria_,
-                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(to, from, pts_b_, pts_c_, status_back_, err_, klt_window_, levels,
+                           klt_criteria_, cv::OPTFLOW_USE_INITIAL_FLOW);
 }
 
 bool FeatureTracker::BackTracksWithin(std::size_t k, double max_px) const {
@@ -162,7 +180,7 @@ void FeatureTracker::TrackFromPrevious(std::vector<Track>* tracks, int* rejected
   for (const Track& tr : *tracks) pts_a_.push_back(tr.uv);
   pts_b_ = pts_a_;
   const bool fb = options_.fb_check_px > 0.0;
-  TrackForwardBackward(prev_pyramid_, cur_pyramid_, fb);
+  TrackForwardBackward(prev_pyramid_, cur_pyramid_, fb, options_.klt_pyramid_levels);
   const int w = camera_->width();
   const int h = camera_->height();
   std::size_t kept = 0;
@@ -265,63 +283,222 @@ void FeatureTracker::DetectNew(std::vector<Track>* tracks, int budget, int probe
   }
 }
 
-void FeatureTracker::MatchStereo(const cv::Mat& right, FrameMeasurement* out) {
-  if (out->features.empty()) return;
+void FeatureTracker::MatchStereo(const cv::Mat& right, std::vector<Track>* tracks,
+                                 FrameMeasurement* out) {
+  std::vector<FeatureObservation>& features = out->features;
+  if (features.empty()) return;
+  assert(tracks->size() == features.size());
   cv::buildOpticalFlowPyramid(PrepareGrey(right, &grey_right_), right_pyramid_, klt_window_,
                               options_.klt_pyramid_levels, true);
-  // Start each search where the point would appear at the typical depth of recent matches:
-  // unrectified pairs (EuRoC) have rotation-induced vertical offsets and large disparities
-  // that a same-pixel start would often miss.
-  const Pose3 T_c1_c0 = T_c0_c1_.Inverse();
+  // First attempt, all features: start where the point would appear at its track's last stereo
+  // depth, else at the median depth of the last frame's matches. Unrectified pairs (EuRoC) have
+  // rotation-induced vertical offsets and large disparities a same-pixel start would often miss.
   pts_a_.clear();
   pts_b_.clear();
-  for (const FeatureObservation& f : out->features) {
+  for (std::size_t k = 0; k < features.size(); ++k) {
+    const FeatureObservation& f = features[k];
     pts_a_.emplace_back(static_cast<float>(f.uv.x()), static_cast<float>(f.uv.y()));
+    const double z =
+        (*tracks)[k].stereo_depth > 0.0 ? (*tracks)[k].stereo_depth : stereo_depth_guess_;
     Eigen::Vector2d guess;
-    const ProjectionStatus st =
-        camera_right_->Project(T_c1_c0 * (stereo_depth_guess_ * f.xy.homogeneous().eval()), &guess);
+    const ProjectionStatus st = camera_right_->Project(T_c1_c0_ * (z * f.xy.homogeneous()), &guess);
     if (st == ProjectionStatus::kOk || st == ProjectionStatus::kOutsideImage) {
       pts_b_.emplace_back(static_cast<float>(guess.x()), static_cast<float>(guess.y()));
     } else {
       pts_b_.push_back(pts_a_.back());
     }
   }
-  TrackForwardBackward(cur_pyramid_, right_pyramid_, true);
-  const Eigen::Matrix3d R = T_c0_c1_.R();
-  const Eigen::Vector3d t = T_c0_c1_.p;
-  const Eigen::Matrix3d E = Skew(t) * R;  // x0^T E x1 = 0
-  const double f = camera_->MeanFocal();
-  const double fb = options_.fb_check_px > 0.0 ? options_.fb_check_px : 1.0;
-  const int w = camera_right_->width();
-  const int h = camera_right_->height();
+  TrackForwardBackward(cur_pyramid_, right_pyramid_, true, options_.klt_pyramid_levels);
   depths_.clear();
-  for (std::size_t k = 0; k < out->features.size(); ++k) {
-    if (!status_[k] || !InsideImage(pts_b_[k], w, h, options_.border_px) ||
-        !BackTracksWithin(k, fb)) {
-      continue;
-    }
-    Eigen::Vector2d xy1;
-    if (!camera_right_->UnprojectToNormalized(Eigen::Vector2d(pts_b_[k].x, pts_b_[k].y), &xy1)) {
-      continue;
-    }
-    FeatureObservation& obs = out->features[k];
-    const Eigen::Vector3d x0 = obs.xy.homogeneous();
-    const Eigen::Vector3d x1 = xy1.homogeneous();
-    const Eigen::Vector3d line = E * x1;
-    const double dist = std::abs(x0.dot(line)) / line.head<2>().norm();
-    if (!(f * dist <= options_.stereo_max_epipolar_px)) continue;
+  stereo_stage_.assign(features.size(), StereoStage::kKltLost);
+  for (std::size_t k = 0; k < features.size(); ++k) {
     double depth = 0.0;
-    if (!PositiveDepths(x0, R * x1, t, &depth)) continue;
-    depths_.push_back(depth);
-    obs.has_right = true;
-    obs.xy_right = xy1;
-    obs.uv_right = Eigen::Vector2d(pts_b_[k].x, pts_b_[k].y);
-    ++out->stereo_matched;
+    stereo_stage_[k] = CheckStereoMatch(k, &features[k], &depth);
+    (*tracks)[k].stereo_depth = stereo_stage_[k] == StereoStage::kMatched ? depth : 0.0;
+    if (stereo_stage_[k] == StereoStage::kMatched) depths_.push_back(depth);
+  }
+
+  // Second attempt for the rest: full-resolution KLT from the correlation peak along the
+  // epipolar curve.
+  search_index_.clear();
+  search_seed_.clear();
+  pts_a_.clear();
+  for (std::size_t k = 0; k < features.size(); ++k) {
+    if (stereo_stage_[k] == StereoStage::kMatched) continue;
+    ++stereo_stats_.searched;
+    const cv::Point2f uv(static_cast<float>(features[k].uv.x()),
+                         static_cast<float>(features[k].uv.y()));
+    cv::Point2f seed;
+    if (!SearchEpipolar(uv, features[k].xy, &seed)) {
+      ++stereo_stats_.search_no_candidate;
+      continue;
+    }
+    search_index_.push_back(k);
+    search_seed_.push_back(seed);
+    pts_a_.push_back(uv);
+  }
+  if (!search_index_.empty()) {
+    pts_b_ = search_seed_;
+    TrackForwardBackward(cur_pyramid_, right_pyramid_, true, 0);
+    for (std::size_t j = 0; j < search_index_.size(); ++j) {
+      const std::size_t k = search_index_[j];
+      const cv::Point2f moved = pts_b_[j] - search_seed_[j];
+      if (status_[j] && moved.dot(moved) > kMaxSeedMovePx * kMaxSeedMovePx) {
+        stereo_stage_[k] = StereoStage::kSeedMoved;
+        continue;
+      }
+      double depth = 0.0;
+      stereo_stage_[k] = CheckStereoMatch(j, &features[k], &depth);
+      if (stereo_stage_[k] != StereoStage::kMatched) continue;
+      (*tracks)[k].stereo_depth = depth;
+      depths_.push_back(depth);
+      ++stereo_stats_.matched_by_search;
+    }
+  }
+
+  for (const StereoStage stage : stereo_stage_) {
+    ++stereo_stats_.attempted;
+    switch (stage) {
+      case StereoStage::kMatched:
+        ++stereo_stats_.matched;
+        ++out->stereo_matched;
+        break;
+      case StereoStage::kKltLost:
+        ++stereo_stats_.klt_lost;
+        break;
+      case StereoStage::kOutside:
+        ++stereo_stats_.outside;
+        break;
+      case StereoStage::kRightLeft:
+        ++stereo_stats_.right_left;
+        break;
+      case StereoStage::kUnproject:
+        ++stereo_stats_.unproject;
+        break;
+      case StereoStage::kEpipolar:
+        ++stereo_stats_.epipolar;
+        break;
+      case StereoStage::kDepth:
+        ++stereo_stats_.depth;
+        break;
+      case StereoStage::kSeedMoved:
+        ++stereo_stats_.seed_moved;
+        break;
+    }
   }
   if (depths_.size() >= 5) {
     std::nth_element(depths_.begin(), depths_.begin() + depths_.size() / 2, depths_.end());
     stereo_depth_guess_ = depths_[depths_.size() / 2];
   }
+}
+
+FeatureTracker::StereoStage FeatureTracker::CheckStereoMatch(std::size_t k, FeatureObservation* obs,
+                                                             double* depth) const {
+  if (!status_[k]) return StereoStage::kKltLost;
+  if (!InsideImage(pts_b_[k], camera_right_->width(), camera_right_->height(),
+                   options_.border_px)) {
+    return StereoStage::kOutside;
+  }
+  if (!BackTracksWithin(k, options_.fb_check_px > 0.0 ? options_.fb_check_px : 1.0)) {
+    return StereoStage::kRightLeft;
+  }
+  const Eigen::Vector2d uv1(pts_b_[k].x, pts_b_[k].y);
+  Eigen::Vector2d xy1;
+  if (!camera_right_->UnprojectToNormalized(uv1, &xy1)) return StereoStage::kUnproject;
+  const Eigen::Vector3d x0 = obs->xy.homogeneous();
+  const Eigen::Vector3d x1 = xy1.homogeneous();
+  const Eigen::Vector3d line = essential_ * x1;
+  const double dist = std::abs(x0.dot(line)) / line.head<2>().norm();
+  if (!(camera_->MeanFocal() * dist <= options_.stereo_max_epipolar_px)) {
+    return StereoStage::kEpipolar;
+  }
+  if (!PositiveDepths(x0, T_c0_c1_.R() * x1, T_c0_c1_.p, depth)) return StereoStage::kDepth;
+  obs->has_right = true;
+  obs->xy_right = xy1;
+  obs->uv_right = uv1;
+  return StereoStage::kMatched;
+}
+
+bool FeatureTracker::SearchEpipolar(const cv::Point2f& uv, const Eigen::Vector2d& xy,
+                                    cv::Point2f* found) {
+  constexpr int kSide = 2 * kZnccHalf + 1;
+  constexpr int kN = kSide * kSide;
+  const cv::Mat& left = cur_pyramid_[0];
+  const cv::Mat& right = right_pyramid_[0];
+  const int u0 = static_cast<int>(std::lround(uv.x));
+  const int v0 = static_cast<int>(std::lround(uv.y));
+  if (u0 < kZnccHalf || v0 < kZnccHalf || u0 >= left.cols - kZnccHalf ||
+      v0 >= left.rows - kZnccHalf) {
+    return false;
+  }
+  int patch[kN];
+  std::int64_t sum_a = 0, sum_aa = 0;
+  for (int r = 0; r < kSide; ++r) {
+    const std::uint8_t* row = left.ptr<std::uint8_t>(v0 - kZnccHalf + r) + (u0 - kZnccHalf);
+    for (int c = 0; c < kSide; ++c) {
+      patch[r * kSide + c] = row[c];
+      sum_a += row[c];
+      sum_aa += row[c] * row[c];
+    }
+  }
+  const double var_a = static_cast<double>(kN * sum_aa - sum_a * sum_a);
+  if (var_a <= 0.0) return false;  // flat patch: nothing to correlate
+
+  // Points along the left ray, by inverse depth rho: p_c1 ~ R_c1_c0 x0 + rho t_c1_c0 (scaled by
+  // rho, which projection ignores), in steps of about one pixel of disparity.
+  const Eigen::Vector3d dir = T_c1_c0_.R() * xy.homogeneous();
+  const Eigen::Vector3d& t = T_c1_c0_.p;
+  const double px_per_rho = camera_right_->MeanFocal() * t.norm();
+  const int steps = std::min(static_cast<int>(std::ceil(px_per_rho / kMinSearchDepth)), right.cols);
+  search_scores_.clear();
+  search_pixels_.clear();
+  for (int j = 0; j <= steps; ++j) {
+    Eigen::Vector2d p;
+    if (camera_right_->Project(dir + (j / px_per_rho) * t, &p) != ProjectionStatus::kOk) continue;
+    const cv::Point q(static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y())));
+    if (q.x < kZnccHalf || q.y < kZnccHalf || q.x >= right.cols - kZnccHalf ||
+        q.y >= right.rows - kZnccHalf) {
+      continue;
+    }
+    if (!search_pixels_.empty() && search_pixels_.back() == q) continue;
+    std::int64_t sum_b = 0, sum_bb = 0, sum_ab = 0;
+    for (int r = 0; r < kSide; ++r) {
+      const std::uint8_t* row = right.ptr<std::uint8_t>(q.y - kZnccHalf + r) + (q.x - kZnccHalf);
+      const int* a = patch + r * kSide;
+      for (int c = 0; c < kSide; ++c) {
+        sum_b += row[c];
+        sum_bb += row[c] * row[c];
+        sum_ab += a[c] * row[c];
+      }
+    }
+    const double var_b = static_cast<double>(kN * sum_bb - sum_b * sum_b);
+    const double cov = static_cast<double>(kN * sum_ab - sum_a * sum_b);
+    search_scores_.push_back(var_b > 0.0 ? static_cast<float>(cov / std::sqrt(var_a * var_b))
+                                         : -1.0f);
+    search_pixels_.push_back(q);
+  }
+  // The two strongest local maxima: the best must pass the threshold and stand out.
+  int best = -1;
+  float runner_up = -1.0f;
+  const int n = static_cast<int>(search_scores_.size());
+  for (int i = 0; i < n; ++i) {
+    const float s = search_scores_[i];
+    if ((i > 0 && search_scores_[i - 1] > s) || (i + 1 < n && search_scores_[i + 1] >= s)) {
+      continue;
+    }
+    if (best < 0 || s > search_scores_[best]) {
+      if (best >= 0) runner_up = search_scores_[best];
+      best = i;
+    } else {
+      runner_up = std::max(runner_up, s);
+    }
+  }
+  if (best < 0 || search_scores_[best] < kMinZncc ||
+      runner_up >= kMaxRunnerUpRatio * search_scores_[best]) {
+    return false;
+  }
+  *found = cv::Point2f(search_pixels_[best]);
+  return true;
 }
 
 void FeatureTracker::LookUpDepth(const cv::Mat& depth, FrameMeasurement* out) const {

@@ -16,6 +16,7 @@ namespace {
 struct EurocRun {
   std::vector<TrackedFrame> frames;
   RigConfig rig;
+  StereoMatchStats stereo;
 };
 
 EurocRun RunMicro(const std::string& data, const EstimatorConfig& config) {
@@ -26,6 +27,7 @@ EurocRun RunMicro(const std::string& data, const EstimatorConfig& config) {
   while (auto m = source->Next()) {
     if (auto* f = std::get_if<CameraFrame>(&*m)) run.frames.push_back(frontend.Process(*f));
   }
+  run.stereo = frontend.tracker(0).stereo_stats();
   return run;
 }
 
@@ -33,8 +35,6 @@ EstimatorConfig MicroConfig() {
   EstimatorConfig config;
   config.coordinator.total_features = 150;
   config.frontend.clahe = true;  // as VINS-Fusion's EuRoC settings: low-contrast walls
-  // Measure the epipolar error instead of filtering on it.
-  config.frontend.stereo_max_epipolar_px = 1e9;
   return config;
 }
 
@@ -106,15 +106,37 @@ TEST(FrontendEuroc, TracksStereoMatchesAndDoesNotDriftAtRest) {
       "px/frame over %zu tracks\n",
       run.frames.size(), min_tracked, 100.0 * matched / features, 100.0 * epi_ok / matched,
       epi_sum / matched, drift, drift_median, drift_p90, net_median, net.size());
+  const StereoMatchStats& s = run.stereo;
+  std::printf(
+      "stereo stages over %lld feature-frames: matched %lld (%lld of them by the epipolar "
+      "search), KLT lost %lld, outside %lld, right-left check %lld, unproject %lld, epipolar %lld, "
+      "depth %lld, search seed moved %lld; searched %lld, no search candidate %lld\n",
+      static_cast<long long>(s.attempted), static_cast<long long>(s.matched),
+      static_cast<long long>(s.matched_by_search), static_cast<long long>(s.klt_lost),
+      static_cast<long long>(s.outside), static_cast<long long>(s.right_left),
+      static_cast<long long>(s.unproject), static_cast<long long>(s.epipolar),
+      static_cast<long long>(s.depth), static_cast<long long>(s.seed_moved),
+      static_cast<long long>(s.searched), static_cast<long long>(s.search_no_candidate));
+  // The tracker's own stage counts cover exactly the features it emitted.
+  EXPECT_EQ(s.attempted, static_cast<std::int64_t>(features));
+  EXPECT_EQ(s.matched, static_cast<std::int64_t>(matched));
+  EXPECT_EQ(s.matched + s.klt_lost + s.outside + s.right_left + s.unproject + s.epipolar + s.depth +
+                s.seed_moved,
+            s.attempted);
   // Issue targets: >= 120 tracked and drift at rest < 0.1 px per frame (net displacement of a
   // track from its first observation; frame-to-frame jitter is ~0.12 px median and averages
-  // out). Stereo: regression floors at what the tracker achieves today (~51 % matched, ~94 %
-  // of those under 1 px epipolar error); the issue asks for "most" features, not reached yet.
+  // out). Stereo: most features matched, >= 90 % of the matches under 1 px epipolar error (the
+  // front end itself rejects above stereo_max_epipolar_px = 1.5 px). About a quarter of the
+  // features lie on the floor strip the right camera sees behind a close occluder at the bottom
+  // of its image, and the rest of the floor is so oblique (cameras a few cm above it) that a
+  // 21x21 window shears by several pixels between the views. 51 % matched without the epipolar
+  // search, ~66 % with it; the floor below catches a regression of either attempt.
   EXPECT_GE(min_tracked, 120);
   EXPECT_LT(net_median, 0.1);
   EXPECT_LT(drift_median, 0.15);
-  EXPECT_GE(matched / features, 0.45);
+  EXPECT_GE(matched / features, 0.62);
   EXPECT_GE(epi_ok / matched, 0.90);
+  EXPECT_GT(s.matched_by_search, 0);
 }
 
 TEST(FrontendEuroc, SequentialModeIsDeterministic) {
