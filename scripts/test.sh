@@ -1,12 +1,142 @@
 #!/usr/bin/env bash
 # README Quick start, command 2: installs dependencies, builds Release with warnings as errors,
-# runs every test through ctest. `.ci/run` calls exactly this script.
+# runs every test through ctest, then the reliability stages of docs/RELIABILITY.md:
+#   asan  the unit and CI-sized end-to-end tests built with AddressSanitizer + UBSan (-O1, no
+#         recovery: any report fails the test)
+#   fuzz  every libFuzzer target in fuzz/ (clang), each for a bounded time from its seed corpus
+#   tsan  the tests labelled `tsan` from a ThreadSanitizer build (skipped when there are none)
+# `.ci/run` calls exactly this script. The Release stage runs first so its failures show early.
+#
+# Environment (defaults in brackets):
+#   VINSM_BUILD_DIR [build]  VINSM_ASAN_DIR [build-asan]  VINSM_FUZZ_DIR [build-fuzz]
+#   VINSM_TSAN_DIR [build-tsan]  VINSM_JOBS [nproc]
+#   VINSM_STAGES [release fuzz]  stages to run, in this order (all: release asan fuzz tsan)
+#   VINSM_ASAN_EXCLUDE [see below]  ctest -E regex of tests too long for the sanitizer stage
+#   VINSM_FUZZ_SECONDS [30]  run time of each fuzz target
+#   VINSM_TSAN_TARGETS [auto]  targets built for the tsan stage; auto: every vinsm_add_test()
+#                      target named (as T or T_TESTS) on a tests/*/CMakeLists.txt line that also
+#                      names the label tsan
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir=${VINSM_BUILD_DIR:-build}
+asan_dir=${VINSM_ASAN_DIR:-build-asan}
+fuzz_dir=${VINSM_FUZZ_DIR:-build-fuzz}
+tsan_dir=${VINSM_TSAN_DIR:-build-tsan}
 jobs=${VINSM_JOBS:-$(nproc)}
+# asan and tsan are opt-in until their CI time is measured on a quiet machine (issue 9):
+# VINSM_STAGES="release asan fuzz tsan" runs everything.
+stages=${VINSM_STAGES:-release fuzz}
+fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
+# The two longest end-to-end runs (the 45 s flight, 46 s in Release, and the CLI test that runs
+# a flight twice, 19 s) are left out: ASan at -O1 multiplies that several times. The shorter CI
+# flights (monocular alone, wall inspection, EuRoC at rest, CLI run) cover the same code.
+asan_exclude=${VINSM_ASAN_EXCLUDE:-'^(VioEndToEnd\.CiFlightMeetsAteBoundThatImuOnlyMisses|RunCli\.TwoRunsWriteIdenticalFiles)$'}
 
-bash scripts/install-deps.sh
-cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DVINSM_WERROR=ON
-cmake --build "$build_dir" -j "$jobs"
-ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+# ---- phase timing -------------------------------------------------------------------------------
+summary=()
+phase() {  # phase NAME COMMAND...: runs COMMAND, records its wall time under NAME
+  local name=$1 start=$SECONDS status=0
+  shift
+  echo "==== test.sh: $name"
+  "$@" || status=$?
+  summary+=("$(printf '%-22s %5d s  %s' "$name" $((SECONDS - start)) \
+    "$([[ $status == 0 ]] && echo ok || echo "FAILED ($status)")")")
+  return $status
+}
+note() { summary+=("$(printf '%-22s %7s  %s' "$1" - "$2")"); }
+print_summary() {
+  echo "==== test.sh: phases (wall time)"
+  printf '  %s\n' "${summary[@]}"
+  echo "  total                  $SECONDS s"
+}
+trap print_summary EXIT
+has_stage() { [[ " $stages " == *" $1 "* ]]; }
+
+# ---- release: warnings as errors, every test --------------------------------------------------
+phase install-deps bash scripts/install-deps.sh
+if has_stage release; then
+  phase release-configure cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DVINSM_WERROR=ON
+  phase release-build cmake --build "$build_dir" -j "$jobs"
+  phase release-tests ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+fi
+
+# ---- asan: AddressSanitizer + UndefinedBehaviorSanitizer ------------------------------------
+# Warnings are the Release stage's job: GCC's -Wmaybe-uninitialized misfires on sanitizer
+# instrumentation (std::regex in libstdc++), so this build does not use -Werror.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:check_initialization_order=1:strict_init_order=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+if has_stage asan; then
+  phase asan-configure cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized" \
+    -DVINSM_SANITIZE=address,undefined -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF \
+    -DVINSM_WITH_ROS=OFF
+  phase asan-build cmake --build "$asan_dir" -j "$jobs"
+  phase asan-tests ctest --test-dir "$asan_dir" --output-on-failure -j "$jobs" -E "$asan_exclude"
+fi
+
+# ---- fuzz: libFuzzer targets, bounded time each ---------------------------------------------
+run_fuzzers() {
+  local bin="$fuzz_dir/bin" failed=0 target dict
+  mkdir -p "$fuzz_dir/artifacts"
+  for target in $(cd fuzz/corpus && ls); do
+    # The seed corpus in the repo is read only; new inputs go to a scratch corpus in the build.
+    mkdir -p "$fuzz_dir/work/$target"
+    dict=()
+    [[ -f fuzz/dict/$target.dict ]] && dict=(-dict="fuzz/dict/$target.dict")
+    echo "-- $target: ${fuzz_seconds} s"
+    if ! "$bin/$target" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
+        -print_final_stats=1 "${dict[@]}" -artifact_prefix="$fuzz_dir/artifacts/$target-" \
+        "$fuzz_dir/work/$target" "fuzz/corpus/$target" > "$fuzz_dir/$target.log" 2>&1; then
+      tail -n 60 "$fuzz_dir/$target.log"
+      echo "-- $target FAILED: reproduce with $bin/$target $fuzz_dir/artifacts/$target-*"
+      failed=1
+    fi
+    grep -E '^(Done|stat::number_of_executed_units)' "$fuzz_dir/$target.log" || true
+  done
+  return $failed
+}
+if has_stage fuzz; then
+  fuzz_rt=$(clang++ -print-file-name=libclang_rt.fuzzer-x86_64.a 2>/dev/null || true)
+  if [[ $fuzz_seconds == 0 ]]; then
+    note fuzz "skipped (VINSM_FUZZ_SECONDS=0)"
+  elif ! command -v clang++ > /dev/null || [[ ! -f $fuzz_rt ]]; then
+    note fuzz "SKIPPED: needs clang++ and libFuzzer (Debian: clang libclang-rt-14-dev)"
+  else
+    phase fuzz-configure cmake -S . -B "$fuzz_dir" -DCMAKE_CXX_COMPILER=clang++ \
+      -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+      -DVINSM_FUZZ=ON -DVINSM_BUILD_TESTS=OFF -DVINSM_BUILD_BENCHMARKS=OFF -DVINSM_WITH_ROS=OFF
+    phase fuzz-build cmake --build "$fuzz_dir" -j "$jobs" --target vinsm_fuzzers
+    phase fuzz-run run_fuzzers
+  fi
+fi
+
+# ---- tsan: ThreadSanitizer, tests labelled tsan -------------------------------------------
+# A concurrent test opts in with the ctest label `tsan`. Only the targets holding such tests are
+# built (a full TSan build would not fit the CI budget).
+tsan_test_targets() {  # test targets named on a line of their CMakeLists.txt with the label tsan
+  local file target
+  for file in $(grep -lw tsan tests/*/CMakeLists.txt 2>/dev/null); do
+    for target in $(sed -n 's/^[[:space:]]*vinsm_add_test([[:space:]]*\([A-Za-z0-9_]*\).*/\1/p' \
+        "$file"); do
+      if grep -w tsan "$file" | grep -Eq "(^|[^A-Za-z0-9_])${target}(_TESTS)?([^A-Za-z0-9_]|\$)"; then
+        echo "$target"
+      fi
+    done
+  done
+}
+if has_stage tsan; then
+  tsan_targets=${VINSM_TSAN_TARGETS:-$(tsan_test_targets | sort -u | tr '\n' ' ')}
+  if [[ -z ${tsan_targets// /} ]]; then
+    note tsan "skipped: no test is labelled tsan"
+  else
+    export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
+    phase tsan-configure cmake -S . -B "$tsan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
+      -DVINSM_SANITIZE=thread -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF
+    # shellcheck disable=SC2086  # one word per target
+    phase tsan-build cmake --build "$tsan_dir" -j "$jobs" --target $tsan_targets
+    phase tsan-tests ctest --test-dir "$tsan_dir" --output-on-failure -j "$jobs" -L tsan \
+      --no-tests=error
+  fi
+fi

@@ -78,6 +78,10 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"imu_noise_scale", &B::imu_noise_scale, ""},
       {"estimate_extrinsic", &B::estimate_extrinsic, ""},
       {"estimate_td", &B::estimate_td, ""},
+      {"calib_min_rotation_rate_deg_s", &B::calib_min_rotation_rate_deg_s, "deg/s"},
+      {"calib_min_long_tracks", &B::calib_min_long_tracks, ""},
+      {"calib_min_track_length", &B::calib_min_track_length, "frames"},
+      {"td_min_feature_speed_px_s", &B::td_min_feature_speed_px_s, "px/s"},
       {"depth_gate_m", &B::depth_gate_m, "m"},
       {"init_min_frames", &B::init_min_frames, "frames"},
       {"init_min_inliers", &B::init_min_inliers, ""},
@@ -142,7 +146,7 @@ class EstimatorChecker {
   explicit EstimatorChecker(std::string source) : source_(std::move(source)) {}
 
   [[noreturn]] void Fail(const std::string& key, const std::string& message) const {
-    throw Error(source_ + ": " + key + ": " + message);
+    throw Error(config_internal::OneLine(source_ + ": " + key + ": " + message));
   }
   void Positive(const std::string& key, double v) const {
     if (!(std::isfinite(v) && v > 0.0)) Fail(key, fmt::format("expected a number > 0, got {}", v));
@@ -236,6 +240,10 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.Positive("backend.reprojection_huber_px", b.reprojection_huber_px);
   check.Positive("backend.outlier_reprojection_px", b.outlier_reprojection_px);
   check.Positive("backend.imu_noise_scale", b.imu_noise_scale);
+  check.NonNegative("backend.calib_min_rotation_rate_deg_s", b.calib_min_rotation_rate_deg_s);
+  check.AtLeast("backend.calib_min_long_tracks", b.calib_min_long_tracks, 0);
+  check.AtLeast("backend.calib_min_track_length", b.calib_min_track_length, 2);
+  check.NonNegative("backend.td_min_feature_speed_px_s", b.td_min_feature_speed_px_s);
   check.Positive("backend.depth_gate_m", b.depth_gate_m);
   check.AtLeast("backend.init_min_frames", b.init_min_frames, 3);
   check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);

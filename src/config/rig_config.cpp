@@ -137,7 +137,7 @@ class RigChecker {
   explicit RigChecker(std::string source) : source_(std::move(source)) {}
 
   [[noreturn]] void Fail(const std::string& key, const std::string& message) const {
-    throw Error(source_ + ": " + key + ": " + message);
+    throw Error(config_internal::OneLine(source_ + ": " + key + ": " + message));
   }
   void Positive(const std::string& key, double v, const char* unit) const {
     if (!(std::isfinite(v) && v > 0.0))
@@ -185,7 +185,11 @@ class RigChecker {
     for (const double d : c.distortion) {
       if (!std::isfinite(d)) Fail(key + ".distortion", "expected finite coefficients");
     }
-    ValidateCameraIntrinsics(c, source_ + ": " + key);
+    try {
+      ValidateCameraIntrinsics(c, source_ + ": " + key);
+    } catch (const Error& e) {  // the camera module quotes the model name as read
+      throw Error(config_internal::OneLine(e.what()));
+    }
   }
 
  private:
@@ -246,7 +250,8 @@ void PrintCamera(const std::string& name, const CameraIntrinsics& c, std::ostrea
 RigConfig ParseRigConfig(const std::string& yaml_text, const std::string& source) {
   const YAML::Node root = config_internal::ParseYamlText(yaml_text, source);
   if (!root.IsDefined() || root.IsNull()) {
-    throw Error(source + ": empty file: expected a rig with keys imu and modules");
+    throw Error(config_internal::OneLine(source +
+                                         ": empty file: expected a rig with keys imu and modules"));
   }
   const YamlMap top(YamlValue(root, source, ""), {"imu", "modules"});
   RigConfig rig;

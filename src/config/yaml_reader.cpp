@@ -4,9 +4,14 @@
 #include <cassert>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <string_view>
+#include <vector>
+
+#include <fmt/format.h>
 
 #include "vinsm/core/error.h"
 
@@ -27,6 +32,56 @@ std::string Describe(const YAML::Node& node) {
   return "a string '" + text + "'";
 }
 
+// yaml-cpp reports tab indentation as some other error ("illegal map value", ...): name the
+// tab when a line up to the failing one is indented with one.
+std::string TabHint(const std::string& text, int error_line) {
+  int line = 0;
+  std::size_t start = 0;
+  while (start < text.size() && line <= error_line) {
+    std::size_t i = start;
+    bool tab = false;
+    while (i < text.size() && (text[i] == ' ' || text[i] == '\t')) tab |= text[i++] == '\t';
+    const bool content = i < text.size() && text[i] != '\n' && text[i] != '\r' && text[i] != '#';
+    if (tab && content) {
+      return " (line " + std::to_string(line + 1) +
+             " is indented with a tab; YAML indentation must use spaces)";
+    }
+    const std::size_t nl = text.find('\n', start);
+    if (nl == std::string::npos) break;
+    start = nl + 1;
+    ++line;
+  }
+  return "";
+}
+
+// 1-based line where a second YAML document's content starts, 0 if there is none. Document
+// markers ('---', '...') are only valid at the start of a line (YAML 1.2, c-forbidden), so a
+// line scan finds them; empty trailing documents are harmless and allowed.
+int SecondDocumentLine(const std::string& text) {
+  bool content = false;  // the first document has content
+  bool ended = false;    // a marker followed that content
+  int line = 0;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    std::string_view l(text.data() + start, end - start);
+    if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
+    start = end + 1;
+    ++line;
+    const bool marker = (l.rfind("---", 0) == 0 || l.rfind("...", 0) == 0) &&
+                        (l.size() == 3 || l[3] == ' ' || l[3] == '\t');
+    std::string_view rest = marker ? l.substr(3) : l;
+    while (!rest.empty() && (rest.front() == ' ' || rest.front() == '\t')) rest.remove_prefix(1);
+    const bool has_content = !rest.empty() && rest.front() != '#' && !(!content && rest[0] == '%');
+    if (marker && content) ended = true;
+    if (!has_content) continue;
+    if (ended) return line;
+    content = true;
+  }
+  return 0;
+}
+
 std::string JoinKeys(const std::vector<std::string>& keys) {
   std::string out;
   for (const auto& k : keys) {
@@ -44,20 +99,38 @@ YAML::Node ParseYamlText(const std::string& text, const std::string& file) {
   // not a version yaml-cpp promises to accept. Blank it, keeping the newline so line numbers in
   // messages still match the file.
   if (body.rfind("%YAML:", 0) == 0) body.replace(0, body.find('\n'), "");
+  YAML::Node root;
   try {
-    return YAML::Load(body);
+    root = YAML::Load(body);
   } catch (const YAML::Exception& e) {
     std::ostringstream os;
     os << file;
     if (!e.mark.is_null()) os << ":" << e.mark.line + 1 << ":" << e.mark.column + 1;
     os << ": YAML syntax error: " << e.msg;
-    throw Error(os.str());
+    if (!e.mark.is_null()) os << TabHint(body, e.mark.line);
+    throw Error(OneLine(os.str()));
   }
+  // YAML::Load reads the first document only, dropping every key after a '---' line silently.
+  // (YAML::LoadAll would tell, but loops forever on some malformed input: found by fuzzing.)
+  if (const int line = SecondDocumentLine(body)) {
+    throw Error(OneLine(file + ":" + std::to_string(line) +
+                        ":1: expected one YAML document, got another one here (a line '---' or "
+                        "'...' ends the first; remove it)"));
+  }
+  return root;
 }
 
 std::string ReadTextFile(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    throw Error(OneLine(path + ": is a directory, expected a YAML file"));
+  }
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open file");
+  if (!in) {
+    throw Error(OneLine(path + (std::filesystem::exists(path, ec)
+                                    ? ": cannot open file (no read permission?)"
+                                    : ": file not found")));
+  }
   std::ostringstream os;
   os << in.rdbuf();
   return os.str();
@@ -76,11 +149,11 @@ std::string YamlValue::Where() const {
 }
 
 void YamlValue::Fail(const std::string& expectation) const {
-  throw Error(Where() + ": expected " + expectation + ", got " + Describe(node_));
+  throw Error(OneLine(Where() + ": expected " + expectation + ", got " + Describe(node_)));
 }
 
 void YamlValue::FailMessage(const std::string& message) const {
-  throw Error(Where() + ": " + message);
+  throw Error(OneLine(Where() + ": " + message));
 }
 
 double YamlValue::AsDouble() const {
@@ -218,6 +291,26 @@ void YamlMap::Read(const std::string& key, std::string* out) const {
 
 std::string YamlMap::ChildPath(const std::string& key) const {
   return value_.path().empty() ? key : value_.path() + "." + key;
+}
+
+std::string OneLine(const std::string& message) {
+  std::string out;
+  out.reserve(message.size());
+  for (const char c : message) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '\n') {
+      out += "\\n";
+    } else if (c == '\r') {
+      out += "\\r";
+    } else if (c == '\t') {
+      out += "\\t";
+    } else if (u < 0x20 || u == 0x7f) {
+      out += fmt::format("\\x{:02x}", u);
+    } else {
+      out += c;
+    }
+  }
+  return out;
 }
 
 std::string FormatDouble(double v) {

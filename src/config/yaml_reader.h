@@ -98,6 +98,11 @@ class YamlMap {
   std::vector<std::string> valid_keys_;
 };
 
+/// `message` with control characters escaped (newline as \\n, others as \\xNN): errors are
+/// printed as one line (core/error.h), but keys, strings and yaml-cpp's messages quote the input,
+/// which may contain any byte.
+std::string OneLine(const std::string& message);
+
 /// Formats a double so that parsing the text gives back the same value (shortest form).
 std::string FormatDouble(double v);
 /// Double-quoted YAML string with escapes.

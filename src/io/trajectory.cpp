@@ -1,5 +1,6 @@
 #include "vinsm/io/trajectory.h"
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -148,11 +149,16 @@ void WarnLine(Diagnostics* diag, const std::string& path, std::size_t line,
   if (diag != nullptr) diag->Warn(kBadLine, fmt::format("{}:{}: {}", path, line, what));
 }
 
-/// Quaternion from components; false for a (near-)zero norm.
+/// Quaternion from components; false for a (near-)zero norm. The components are scaled by the
+/// largest one first: squaring finite values such as 1e200 overflows to inf (and 1e-200
+/// underflows to 0), which would give a zero or NaN quaternion.
 bool MakeQuaternion(double w, double x, double y, double z, Eigen::Quaterniond* q) {
-  const double norm = std::sqrt(w * w + x * x + y * y + z * z);
-  if (!(norm > 1e-9)) return false;
-  *q = Eigen::Quaterniond(w / norm, x / norm, y / norm, z / norm);
+  const double scale = std::max({std::abs(w), std::abs(x), std::abs(y), std::abs(z)});
+  if (!(scale > 0.0)) return false;
+  const Eigen::Vector4d v = Eigen::Vector4d(w, x, y, z) / scale;
+  if (!(scale * v.norm() > 1e-9)) return false;
+  const Eigen::Vector4d u = v.normalized();
+  *q = Eigen::Quaterniond(u[0], u[1], u[2], u[3]);
   return true;
 }
 

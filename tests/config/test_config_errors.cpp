@@ -1,11 +1,14 @@
 // Table-driven rejection tests: each broken rig.yaml / estimator.yaml text must be rejected with
 // one vinsm::Error naming the file, the key path and the expectation.
 
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "test_data.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
@@ -446,6 +449,528 @@ TEST(ConfigErrors, BrokenEstimatorsAreRejectedWithFileKeyAndExpectation) {
     const BrokenCase c{text.c_str(), "", "", expect};
     ExpectRejected(c, text, "estimator.yaml", ParseEstimatorConfig);
   }
+}
+
+// ---- broken files -------------------------------------------------------------------------------
+// The same rule through the loaders that read files (LoadRigConfig, LoadEstimatorConfig and the
+// EuRoC / Kalibr importers): the message starts with the path of the broken file.
+
+constexpr const char* kGoodEstimator = R"(frontend:
+  clahe: false
+  min_distance_px: 30
+coordinator:
+  total_features: 300
+  min_features_per_camera: 30
+backend:
+  window_size: 10
+  max_solver_time_s: 0.04
+sequential: true
+)";
+
+// Synthetic EuRoC sensor.yaml files (OpenCV's "%YAML:1.0" header, T_BS as an OpenCV matrix).
+constexpr const char* kEurocCamera = R"(%YAML:1.0
+sensor_type: camera
+comment: synthetic camera
+T_BS:
+  cols: 4
+  rows: 4
+  data: [0.0, -1.0, 0.0, -0.02, 1.0, 0.0, 0.0, -0.06, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 0.0, 1.0]
+rate_hz: 20
+resolution: [752, 480]
+camera_model: pinhole
+intrinsics: [458.0, 457.0, 367.0, 248.0]
+distortion_model: radial-tangential
+distortion_coefficients: [-0.28, 0.07, 0.0002, 0.00002]
+)";
+constexpr const char* kEurocImu = R"(%YAML:1.0
+sensor_type: imu
+T_BS:
+  cols: 4
+  rows: 4
+  data: [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+rate_hz: 200
+gyroscope_noise_density: 1.7e-04
+gyroscope_random_walk: 2.0e-05
+accelerometer_noise_density: 2.0e-03
+accelerometer_random_walk: 3.0e-03
+)";
+
+// Synthetic Kalibr camchain-imucam.yaml (one camera) and imu.yaml.
+constexpr const char* kKalibrChain = R"(cam0:
+  T_cam_imu:
+  - [0.0, 1.0, 0.0, 0.06]
+  - [-1.0, 0.0, 0.0, -0.02]
+  - [0.0, 0.0, 1.0, -0.01]
+  - [0.0, 0.0, 0.0, 1.0]
+  camera_model: pinhole
+  distortion_coeffs: [-0.28, 0.07, 0.0002, 0.00002]
+  distortion_model: radtan
+  intrinsics: [458.0, 457.0, 367.0, 248.0]
+  resolution: [752, 480]
+  rostopic: /cam0/image_raw
+  timeshift_cam_imu: 0.001
+)";
+constexpr const char* kKalibrImu = R"(rostopic: /imu0
+update_rate: 200.0
+accelerometer_noise_density: 2.0e-3
+accelerometer_random_walk: 3.0e-3
+gyroscope_noise_density: 1.7e-4
+gyroscope_random_walk: 2.0e-5
+)";
+
+enum class Loader { kRig, kEstimator, kKalibr, kEuroc };
+enum class Edit { kReplace, kDelete, kDirectory };
+
+struct FileCase {
+  const char* name;
+  Loader loader;
+  const char* file;  // the broken file, relative to the case folder; the message starts with it
+  Edit edit;
+  const char* find;     // kReplace: first occurrence in the good file ...
+  const char* replace;  // ... replaced by this
+  std::vector<const char*> expect;
+};
+
+void WriteText(const std::filesystem::path& path, const std::string& text) {
+  std::filesystem::create_directories(path.parent_path());
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  ASSERT_TRUE(out.good()) << path;
+}
+
+// The good files of each loader, by path relative to the case folder.
+std::vector<std::pair<std::string, std::string>> GoodFiles(Loader loader) {
+  switch (loader) {
+    case Loader::kRig:
+      return {{"rig.yaml", kGoodRig}};
+    case Loader::kEstimator:
+      return {{"estimator.yaml", kGoodEstimator}};
+    case Loader::kKalibr:
+      return {{"camchain.yaml", kKalibrChain}, {"imu.yaml", kKalibrImu}};
+    case Loader::kEuroc:
+      return {{"mav0/cam0/sensor.yaml", kEurocCamera}, {"mav0/imu0/sensor.yaml", kEurocImu}};
+  }
+  return {};
+}
+
+void Load(Loader loader, const std::string& dir) {
+  switch (loader) {
+    case Loader::kRig:
+      LoadRigConfig(dir + "/rig.yaml");
+      return;
+    case Loader::kEstimator:
+      LoadEstimatorConfig(dir + "/estimator.yaml");
+      return;
+    case Loader::kKalibr:
+      ImportKalibrRig(dir + "/camchain.yaml", dir + "/imu.yaml");
+      return;
+    case Loader::kEuroc:
+      ImportEurocRig(dir + "/mav0");
+      return;
+  }
+}
+
+TEST(ConfigErrorFiles, GoodFilesAreAccepted) {
+  const std::string root = testing::MakeTempDir("config_good_files");
+  for (const Loader loader : {Loader::kRig, Loader::kEstimator, Loader::kKalibr, Loader::kEuroc}) {
+    const std::string dir = root + "/" + std::to_string(static_cast<int>(loader));
+    for (const auto& [file, text] : GoodFiles(loader)) WriteText(dir + "/" + file, text);
+    EXPECT_NO_THROW(Load(loader, dir)) << static_cast<int>(loader);
+  }
+  std::filesystem::remove_all(root);
+}
+
+TEST(ConfigErrorFiles, BrokenFilesNameFileKeyAndExpectation) {
+  using L = Loader;
+  using E = Edit;
+  const std::vector<FileCase> cases = {
+      // ---- rig.yaml
+      {"rig missing", L::kRig, "rig.yaml", E::kDelete, "", "", {": file not found"}},
+      {"rig is a folder",
+       L::kRig,
+       "rig.yaml",
+       E::kDirectory,
+       "",
+       "",
+       {": is a directory, expected a YAML file"}},
+      {"rig tab indentation",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "  gyro_noise_density:",
+       "\tgyro_noise_density:",
+       {"YAML syntax error", "line 3 is indented with a tab; YAML indentation must use spaces"}},
+      {"rig second document",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "modules:\n",
+       "---\nmodules:\n",
+       {":9:1: expected one YAML document, got another one here", "'---'"}},
+      {"rig binary bytes",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "imu:\n",
+       "\x01\x02\x7f:\n",
+       {"\\x01\\x02\\x7f: unknown key", "valid keys: imu, modules"}},
+      {"rig key with a newline",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "  gravity_magnitude: 9.81",
+       "  \"gravity\\nmagnitude\": 9.81",
+       {"imu.gravity\\nmagnitude: unknown key 'gravity\\nmagnitude'"}},
+      {"width too large for an integer",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "width: 752",
+       "width: 1e12",
+       {":17:14: modules[0].cam0.width: expected an integer, got the number 1e12"}},
+      {"width with unit",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "width: 752",
+       "width: 752px",
+       {"modules[0].cam0.width: expected an integer, got a string '752px'"}},
+      {"negative height",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "height: 480",
+       "height: -480",
+       {"modules[0].cam0.height: expected an integer > 0 (pixels), got -480"}},
+      {"intrinsics as a map",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "[458.654, 457.296, 367.215, 248.375]",
+       "{fx: 458.654, fy: 457.296, cx: 367.215, cy: 248.375}",
+       {"modules[0].cam0.intrinsics: expected a list of 4 numbers [fx, fy, cx, cy], got a map"}},
+      {"id as a map",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "id: down",
+       "id: {name: down}",
+       {"modules[1].id: expected a string, got a map"}},
+      {"type without value",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "type: mono",
+       "type:",
+       {"modules[2].type: expected a string, got nothing (null)"}},
+      {"module as a string",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "  - id: up\n",
+       "  - up\n  - id: up\n",
+       {"modules[2]: expected a map of keys, got a string 'up'"}},
+      {"six radtan coefficients",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "[-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]",
+       "[-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05, 0.1, 0.2]",
+       {"modules[0].cam0", "distortion: expected 0, 4 or 5 coefficients", "got 6"}},
+      {"time offset as text",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "t_d: 0.001",
+       "t_d: soon",
+       {"modules[0].t_d: expected a number, got a string 'soon'"}},
+      {"empty folder name",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "folder: cam2",
+       "folder: ''",
+       {"modules[2].folder: expected a non-empty folder name"}},
+      {"camera folder is the IMU folder",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "folder: cam2",
+       "folder: imu0",
+       {"modules[2].folder: expected a folder used by no other sensor, got 'imu0' twice"}},
+      {"list as a key",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "imu:\n",
+       "? [a, b]\n: 1\nimu:\n",
+       {":1:3: expected a plain key, got a list of 2 items"}},
+      {"NaN in a transform",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "      - [0, 0, 1, 0.06]",
+       "      - [0, 0, .nan, 0.06]",
+       {"modules[2].T_imu_cam[2][2]: expected a finite number", "got the number .nan"}},
+      {"infinite IMU rate",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "rate_hz: 200",
+       "rate_hz: .inf",
+       {":2:12: imu.rate_hz: expected a finite number, got the number .inf"}},
+      {"depth on a stereo module",
+       L::kRig,
+       "rig.yaml",
+       E::kReplace,
+       "    folder_right: cam1\n",
+       "    folder_right: cam1\n    depth: {scale: 0.001}\n",
+       {"modules[0].depth: not allowed for a stereo module (only type rgbd has depth parameters)"}},
+      // ---- estimator.yaml
+      {"estimator missing",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kDelete,
+       "",
+       "",
+       {": file not found"}},
+      {"estimator tab indentation",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "  window_size: 10",
+       "\twindow_size: 10",
+       {"YAML syntax error", "line 8 is indented with a tab"}},
+      {"estimator second document",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "backend:\n",
+       "---\nbackend:\n",
+       {":8:1: expected one YAML document"}},
+      {"window size overflows int",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "window_size: 10",
+       "window_size: 10000000000",
+       {":8:16: backend.window_size: expected an integer, got the number 10000000000"}},
+      {"section as a list",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "coordinator:\n  total_features: 300\n  min_features_per_camera: 30\n",
+       "coordinator: [300, 30]\n",
+       {":4:14: coordinator: expected a map of keys, got a list of 2 items"}},
+      {"unknown key in a section",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "  clahe: false",
+       "  clahe_enabled: false",
+       {":2:3: frontend.clahe_enabled: unknown key 'clahe_enabled'", "valid keys: clahe,"}},
+      {"sequential as text",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "sequential: true",
+       "sequential: maybe",
+       {"sequential: expected true or false, got a string 'maybe'"}},
+      {"zero solver time",
+       L::kEstimator,
+       "estimator.yaml",
+       E::kReplace,
+       "max_solver_time_s: 0.04",
+       "max_solver_time_s: -0.04",
+       {"backend.max_solver_time_s: expected a number > 0, got -0.04"}},
+      // ---- Kalibr camchain-imucam.yaml + imu.yaml
+      {"kalibr without cam0",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "cam0:",
+       "camera0:",
+       {"camchain.yaml:1:1: missing required key 'cam0' (Kalibr camchain)"}},
+      {"kalibr omni model",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "camera_model: pinhole",
+       "camera_model: omni",
+       {"cam0.camera_model: expected camera_model pinhole (vinsm has no omnidirectional"}},
+      {"kalibr unknown distortion model",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "distortion_model: radtan",
+       "distortion_model: fov",
+       {"cam0.distortion_model: expected distortion_model radtan, equidistant or none, got a "
+        "string 'fov'"}},
+      {"kalibr resolution with one number",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "resolution: [752, 480]",
+       "resolution: [752]",
+       {"cam0.resolution: expected a list of 2 integers [width, height], got a list of 1 items"}},
+      {"kalibr without T_cam_imu",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "  T_cam_imu:\n",
+       "  T_imu_cam:\n",
+       {"cam0: missing required key 'T_cam_imu'"}},
+      {"kalibr scaled rotation",
+       L::kKalibr,
+       "camchain.yaml",
+       E::kReplace,
+       "[0.0, 0.0, 1.0, -0.01]",
+       "[0.0, 0.0, 2.0, -0.01]",
+       {"cam0.T_cam_imu: expected a 4x4 rigid transform (rotation part not orthonormal"}},
+      {"kalibr imu without rate",
+       L::kKalibr,
+       "imu.yaml",
+       E::kReplace,
+       "update_rate: 200.0",
+       "rate: 200.0",
+       {"imu.yaml:1:1: missing required key 'update_rate'"}},
+      {"kalibr imu noise as text",
+       L::kKalibr,
+       "imu.yaml",
+       E::kReplace,
+       "accelerometer_noise_density: 2.0e-3",
+       "accelerometer_noise_density: low",
+       {"accelerometer_noise_density: expected a number, got a string 'low'"}},
+      {"kalibr imu file missing", L::kKalibr, "imu.yaml", E::kDelete, "", "", {": file not found"}},
+      // ---- EuRoC sensor.yaml
+      {"euroc 3x4 T_BS",
+       L::kEuroc,
+       "mav0/cam0/sensor.yaml",
+       E::kReplace,
+       "  rows: 4",
+       "  rows: 3",
+       {"T_BS: expected a 4x4 matrix (rows: 4, cols: 4), got 3x4"}},
+      {"euroc T_BS with 15 numbers",
+       L::kEuroc,
+       "mav0/cam0/sensor.yaml",
+       E::kReplace,
+       "0.0, 0.0, 0.0, 1.0]",
+       "0.0, 0.0, 1.0]",
+       {"T_BS.data: expected a list of 16 numbers (row-major 4x4), got a list of 15 items"}},
+      {"euroc camera file of an IMU",
+       L::kEuroc,
+       "mav0/cam0/sensor.yaml",
+       E::kReplace,
+       "sensor_type: camera",
+       "sensor_type: imu",
+       {"sensor_type: expected sensor_type camera, got a string 'imu'"}},
+      {"euroc unknown distortion",
+       L::kEuroc,
+       "mav0/cam0/sensor.yaml",
+       E::kReplace,
+       "distortion_model: radial-tangential",
+       "distortion_model: fisheye",
+       {"distortion_model: expected distortion_model radial-tangential or equidistant"}},
+      {"euroc imu without rate",
+       L::kEuroc,
+       "mav0/imu0/sensor.yaml",
+       E::kReplace,
+       "rate_hz: 200\n",
+       "",
+       {"missing required key 'rate_hz'"}},
+      {"euroc negative noise",
+       L::kEuroc,
+       "mav0/imu0/sensor.yaml",
+       E::kReplace,
+       "gyroscope_noise_density: 1.7e-04",
+       "gyroscope_noise_density: -1.7e-04",
+       {"imu.gyro_noise_density: expected a number > 0"}},
+  };
+  ASSERT_GE(cases.size(), 30u);
+  const std::string root = testing::MakeTempDir("config_error_files");
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const FileCase& c = cases[i];
+    SCOPED_TRACE(c.name);
+    const std::string dir = root + "/" + std::to_string(i);
+    for (const auto& [file, good] : GoodFiles(c.loader)) {
+      std::string text = good;
+      if (file == c.file && c.edit == Edit::kReplace) {
+        const std::size_t pos = text.find(c.find);
+        ASSERT_NE(pos, std::string::npos) << "'" << c.find << "' not in the good " << file;
+        text.replace(pos, std::string(c.find).size(), c.replace);
+      }
+      if (file == c.file && c.edit == Edit::kDirectory) {
+        std::filesystem::create_directories(dir + "/" + file);
+      } else if (file != c.file || c.edit != Edit::kDelete) {
+        WriteText(dir + "/" + file, text);
+      }
+    }
+    const std::string path = dir + "/" + c.file;
+    try {
+      Load(c.loader, dir);
+      ADD_FAILURE() << c.name << ": accepted";
+    } catch (const Error& e) {
+      const std::string msg = e.what();
+      // Rig-level checks after an import name the imported folder or camchain, not the file.
+      const bool names_file = msg.rfind(path, 0) == 0;
+      const bool names_import =
+          (c.loader == Loader::kEuroc && msg.rfind(dir + "/mav0", 0) == 0) ||
+          (c.loader == Loader::kKalibr && msg.rfind(dir + "/camchain", 0) == 0);
+      EXPECT_TRUE(names_file || names_import) << "message does not start with the file: " << msg;
+      for (const char* s : c.expect) {
+        EXPECT_NE(msg.find(s), std::string::npos) << "'" << s << "' not in: " << msg;
+      }
+      EXPECT_EQ(msg.find('\n'), std::string::npos) << "message is not one line: " << msg;
+    }
+  }
+  std::filesystem::remove_all(root);
+}
+
+// Inputs found by fuzz/fuzz_rig_yaml and fuzz/fuzz_estimator_yaml (docs/RELIABILITY.md): the
+// messages quoted raw control characters of the input (a newline in a key, a byte after a
+// backslash in yaml-cpp's "unknown escape character" message) and so were not one line.
+TEST(ConfigErrors, FuzzFoundMessagesWithControlCharactersAreOneLine) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {std::string("\0\0\0\0\0\0\0\n\xff[", 10), "rig.yaml"},
+      {std::string("fro\x14\0nend:\ncoord1e308p: ~\ne{k}\n", 31), "estimator.yaml"},
+      {"\"fro\\nend\": 1\n", "estimator.yaml"},
+      {"imu:\n  \"rate\\r\\thz\": 200\n", "rig.yaml"},
+  };
+  for (const auto& [text, file] : cases) {
+    try {
+      if (file == "rig.yaml") {
+        ParseRigConfig(text, file);
+      } else {
+        ParseEstimatorConfig(text, file);
+      }
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const Error& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(msg.rfind(file, 0), 0u) << msg;
+      for (const char c : msg) {
+        EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7f)
+            << "control char in: " << msg;
+      }
+    }
+  }
+}
+
+// Found by fuzz/fuzz_rig_yaml while ParseYamlText used YAML::LoadAll to find second documents:
+// yaml-cpp 0.7's LoadAll never returns on these texts. A hang fails this test by ctest timeout.
+TEST(ConfigErrors, FuzzFoundTextsThatHungTheDocumentCountTerminate) {
+  const std::vector<std::string> texts = {", ",
+                                          std::string(",%YA\n0-.-\x10\0\xff\t\xff\xfftlkoqi", 21)};
+  for (const std::string& text : texts) {
+    EXPECT_THROW(ParseRigConfig(text, "rig.yaml"), Error);
+    try {  // yaml-cpp reads some of these as an empty document: all defaults
+      ParseEstimatorConfig(text, "estimator.yaml");
+    } catch (const Error& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("estimator.yaml", 0), 0u) << e.what();
+    }
+  }
+  // Second documents are still found, by their '---' / '...' lines.
+  EXPECT_THROW(ParseEstimatorConfig("backend: {}\n...\nsequential: true\n", "e.yaml"), Error);
+  EXPECT_NO_THROW(ParseEstimatorConfig("# c\n%YAML 1.2\n---\nbackend: {}\n---\n...\n", "e.yaml"));
 }
 
 }  // namespace

@@ -1,0 +1,3 @@
+frontend:
+coordinator: ~
+backend: {}

@@ -1,0 +1,4 @@
+%YAML:1.0
+---
+imu: &a {rate_hz: 1}
+modules: [*a, {id: "x\ty", type: mono}]

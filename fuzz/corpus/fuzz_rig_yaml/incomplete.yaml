@@ -1,0 +1,3 @@
+imu:
+  rate_hz: 200
+modules: []
