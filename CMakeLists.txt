@@ -14,6 +14,7 @@ option(VINSM_BUILD_TESTS "Build unit tests" ON)
 option(VINSM_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ON)
 option(VINSM_WITH_ROS "Build the ROS 1 bag reader and node when ROS is found" ON)
 set(VINSM_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
+option(VINSM_FUZZ "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
 
 include(GNUInstallDirs)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -90,6 +91,14 @@ endif()
 if(VINSM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(VINSM_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
+# ---- optional ROS 1 node (ros/vinsm_ros; after tests: it registers its own) --------------------
+if(VINSM_HAVE_ROSBAG)
+  add_subdirectory(ros)
 endif()
 
 # ---- install + find_package(vinsm) --------------------------------------------------------------

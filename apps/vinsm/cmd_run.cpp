@@ -15,7 +15,9 @@
 #include "vinsm/core/memory.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/json_writer.h"
+#include "vinsm/io/tracks.h"
 #include "vinsm/io/trajectory.h"
+#include "vinsm/pipeline/realtime_runner.h"
 #include "vinsm/pipeline/vio_runner.h"
 #ifdef VINSM_HAVE_ROSBAG
 #include "vinsm/io_rosbag/rosbag_reader.h"
@@ -30,9 +32,12 @@ struct RunArgs {
   std::string config;
   std::string out;
   std::string cameras;
+  std::string tracks;
   bool no_allocation = false;
   bool no_priority = false;
   bool quiet = false;
+  bool realtime = false;
+  double realtime_speed = 1.0;
 };
 
 bool IsBag(const std::string& path) { return std::filesystem::path(path).extension() == ".bag"; }
@@ -74,9 +79,71 @@ void WriteStates(const RunResult& r, const std::string& path) {
   }
 }
 
-void WriteSummary(const RunResult& r, const TimingSummary& q, const std::string& path) {
+// The module's calibration at the end of the run (the online estimate when enabled):
+// T_imu_cam as translation + quaternion xyzw, t_d in seconds.
+void WriteCalibration(const ModuleCalib& c, JsonWriter* json) {
+  const auto pose = [&](const char* key, const Pose3& T) {
+    json->Key(key);
+    json->BeginObject(true);
+    json->Key("p");
+    json->DoubleArray(T.p.data(), 3);
+    const double q[4] = {T.q.x(), T.q.y(), T.q.z(), T.q.w()};
+    json->Key("q_xyzw");
+    json->DoubleArray(q, 4);
+    json->EndObject();
+  };
+  pose("T_imu_cam", c.T_imu_cam);
+  if (c.T_imu_cam1) pose("T_imu_cam1", *c.T_imu_cam1);
+  json->Key("t_d");
+  json->Double(c.t_d);
+}
+
+void WriteLatency(const char* key, const LatencyStats& l, JsonWriter* json) {
+  json->Key(key);
+  json->BeginObject(true);
+  json->Key("samples");
+  json->Int(static_cast<std::int64_t>(l.count));
+  json->Key("p50");
+  json->Double(l.p50_ms);
+  json->Key("p99");
+  json->Double(l.p99_ms);
+  json->Key("max");
+  json->Double(l.max_ms);
+  json->EndObject();
+}
+
+// `rt`: the real-time playback's stats (null in the sequential mode).
+void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStats* rt,
+                  const std::string& path) {
   JsonWriter json;
   json.BeginObject();
+  json.Key("mode");
+  json.String(rt ? "realtime" : "sequential");
+  json.Key("sequential");  // the estimator's deterministic mode; forced off in real time
+  json.Bool(rt == nullptr);
+  if (rt) {
+    json.Key("realtime_speed");
+    json.Double(rt->speed);
+    json.Key("imu_samples");
+    json.Int(static_cast<std::int64_t>(rt->imu_samples));
+    json.Key("imu_outputs");
+    json.Int(static_cast<std::int64_t>(r.imu_rate.size()));
+    json.Key("imu_without_estimate");
+    json.Int(static_cast<std::int64_t>(rt->imu_without_estimate));
+    json.Key("imu_latency_ms");
+    json.BeginObject();
+    WriteLatency("all", rt->imu_latency, &json);
+    WriteLatency("during_solve", rt->imu_latency_during_solve, &json);
+    json.Key("during_solve_output_before_solve_end");
+    json.Int(static_cast<std::int64_t>(rt->imu_output_before_solve_end));
+    json.EndObject();
+    json.Key("backend_busy_s");
+    json.Double(rt->backend_busy_s);
+    json.Key("max_release_late_ms");
+    json.Double(rt->max_release_late_ms);
+    json.Key("imu_thread_scheduling");
+    json.String(rt->imu_thread_priority_granted ? "SCHED_FIFO" : "normal");
+  }
   json.Key("initializations");
   json.Int(r.backend.initializations);
   json.Key("resets");
@@ -106,8 +173,24 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const std::string&
     json.Int(b.frames_marginalized);
     json.Key("frames_discarded");
     json.Int(b.frames_discarded);
+    json.Key("frames_retimed");
+    json.Int(b.frames_retimed);
+    json.Key("solves_extrinsic_free");
+    json.Int(b.solves_extrinsic_free);
+    json.Key("solves_td_free");
+    json.Int(b.solves_td_free);
     json.Key("mean_features");
     json.Double(m.MeanFeatures());
+    if (rt) {
+      const ModuleRealtimeStats& o = rt->modules[i];
+      json.Key("frames_released");
+      json.Int(o.frames_released);
+      json.Key("dropped_overload_frontend");
+      json.Int(o.dropped_overload_frontend);
+      json.Key("dropped_overload_backend");
+      json.Int(o.dropped_overload_backend);
+    }
+    if (i < r.calibration.size()) WriteCalibration(r.calibration[i], &json);
     json.EndObject();
   }
   json.EndObject();
@@ -145,9 +228,18 @@ int RunRun(const RunArgs& args) {
 #else
     throw Error(args.dataset + ": this build has no ROS bag support (ROS 1 packages not found)");
 #endif
+  } else if (!args.tracks.empty()) {
+    // Vision comes from the tracks file: the camera folders need no images (nor data.csv).
+    RigConfig imu_only = rig;
+    imu_only.modules.clear();
+    source = OpenAslDataset(args.dataset, imu_only, AslReaderOptions{});
   } else {
     source = OpenAslDataset(args.dataset, rig, AslReaderOptions{});
   }
+  Diagnostics tracks_diag;
+  const std::vector<FrameMeasurement> tracks = args.tracks.empty()
+                                                   ? std::vector<FrameMeasurement>{}
+                                                   : ReadTracks(args.tracks, rig, &tracks_diag);
   std::filesystem::create_directories(args.out);
 
   RunOptions options;
@@ -166,12 +258,24 @@ int RunRun(const RunArgs& args) {
         newest - first_t, e.initialized() ? "tracking" : "initializing", e.Window().size(),
         e.active_features(), ms.empty() ? 0.0 : ms.back());
   };
-  const RunResult result = RunVio(source.get(), rig, config, options);
+  if (args.realtime && !args.tracks.empty()) {
+    throw Error("--realtime plays camera images through the front ends; it cannot use --tracks");
+  }
+  RealtimeRunResult realtime;
+  if (args.realtime) {
+    RealtimeOptions realtime_options;
+    realtime_options.speed = args.realtime_speed;
+    realtime = RunVioRealtime(source.get(), rig, config, options, realtime_options);
+  }
+  const RunResult result = args.realtime ? std::move(realtime.run)
+                           : args.tracks.empty()
+                               ? RunVio(source.get(), rig, config, options)
+                               : RunVioOnTracks(source.get(), tracks, rig, config, options);
   WriteTrajectory(args.out + "/trajectory.tum", result.trajectory, TrajectoryFormat::kTum);
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
   const TimingSummary q = SummarizeTimes(result.backend.solver_ms);
-  WriteSummary(result, q, args.out + "/summary.json");
+  WriteSummary(result, q, args.realtime ? &realtime.realtime : nullptr, args.out + "/summary.json");
 
   std::cout << fmt::format(
       "{} poses, {} initialization(s), {} reset(s), back end {:.1f} ms mean "
@@ -187,7 +291,21 @@ int RunRun(const RunArgs& args) {
                              m.frames_received, m.frames_forwarded, m.frames_dropped,
                              b.frames_marginalized, b.frames_discarded, m.MeanFeatures());
   }
+  if (args.realtime) {
+    const RealtimeStats& rt = realtime.realtime;
+    std::cout << fmt::format(
+        "real time x{}: IMU-rate latency p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms "
+        "(during solves p99 {:.3f} ms, max {:.3f} ms)\n",
+        rt.speed, rt.imu_latency.p50_ms, rt.imu_latency.p99_ms, rt.imu_latency.max_ms,
+        rt.imu_latency_during_solve.p99_ms, rt.imu_latency_during_solve.max_ms);
+    for (std::size_t i = 0; i < rt.modules.size(); ++i) {
+      std::cout << fmt::format("{:<10} dropped for overload: {} front end, {} back end\n",
+                               result.modules[i].id, rt.modules[i].dropped_overload_frontend,
+                               rt.modules[i].dropped_overload_backend);
+    }
+  }
   for (const auto& msg : source->diagnostics().Messages()) std::cerr << "warning: " << msg << "\n";
+  for (const auto& msg : tracks_diag.Messages()) std::cerr << "warning: " << msg << "\n";
   return result.backend.initializations > 0 ? 0 : 1;
 }
 
@@ -203,9 +321,17 @@ void RegisterRun(CLI::App& app, int* exit_code) {
                   "output folder (trajectory.tum, imu_rate.tum, states.csv, summary.json)")
       ->required();
   cmd->add_option("--cameras", args->cameras, "modules to use, e.g. 0,2 or front,down");
+  cmd->add_option("--tracks", args->tracks,
+                  "feature tracks file (docs/TRACKS.md) instead of images; IMU from --dataset");
   cmd->add_flag("--no-allocation", args->no_allocation, "equal feature budgets (ablation)");
   cmd->add_flag("--no-priority", args->no_priority, "forward every frame (ablation)");
   cmd->add_flag("--quiet", args->quiet, "no progress lines");
+  cmd->add_flag("--realtime", args->realtime,
+                "play the dataset at sensor rate through the concurrent pipeline "
+                "(docs/REALTIME.md); default: sequential, as fast as possible");
+  cmd->add_option("--realtime-speed", args->realtime_speed,
+                  "with --realtime: sensor seconds per wall-clock second")
+      ->check(CLI::PositiveNumber);
   cmd->callback([args, exit_code]() { *exit_code = RunRun(*args); });
 }
 

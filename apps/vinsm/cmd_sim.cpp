@@ -1,11 +1,18 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <variant>
 
 #include <fmt/format.h>
 
 #include "commands.h"
+#include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
+#include "vinsm/io/asl.h"
+#ifdef VINSM_HAVE_ROSBAG
+#include "vinsm/io_rosbag/rosbag_writer.h"
+#endif
+#include "vinsm/sim/ideal_tracks.h"
 #include "vinsm/sim/scenario.h"
 #include "vinsm/sim/simulator.h"
 
@@ -19,10 +26,55 @@ struct SimArgs {
   double duration = 0.0;
   std::string motion;
   int threads = 2;
+  std::string tracks_out;
+  sim::IdealTracksOptions tracks;
+  std::string bag;
   bool overwrite = false;
   bool list = false;
   bool print = false;
 };
+
+// The dataset just written, as a ROS 1 bag (docs/ROS.md): it is read back through the ASL reader
+// (lossless PNG, shortest round-trip numbers), so `vinsm run` gives the same input either way.
+// IMU on rig.imu.topic (frame "imu"), images on each module's topics (mono8 / 16UC1; frames
+// "<id>_cam0", "<id>_cam1"), ground truth as nav_msgs/Odometry on /ground_truth (frame
+// "world_gt": the simulator's world, not the estimator's). Receive time = stamp.
+#ifdef VINSM_HAVE_ROSBAG
+void WriteSimBag(const std::string& dataset_dir, const std::string& bag_path) {
+  const RigConfig rig = LoadRigConfig(dataset_dir + "/rig.yaml");
+  RosbagWriter writer(bag_path);
+  auto source = OpenAslDataset(dataset_dir, rig);
+  std::size_t imu = 0, frames = 0;
+  while (auto m = source->Next()) {
+    if (const auto* s = std::get_if<ImuSample>(&*m)) {
+      writer.WriteImu(rig.imu.topic, *s, "imu");
+      ++imu;
+      continue;
+    }
+    const auto& f = std::get<CameraFrame>(*m);
+    const ModuleCalib& mod = rig.modules[static_cast<std::size_t>(f.module)];
+    writer.WriteImage(mod.image_topic, f.t_ns, f.image, mod.id + "_cam0");
+    if (!f.image_right.empty()) {
+      writer.WriteImage(mod.image_topic_right, f.t_ns, f.image_right, mod.id + "_cam1");
+    }
+    if (!f.depth.empty()) writer.WriteImage(mod.depth_topic, f.t_ns, f.depth, mod.id + "_cam0");
+    ++frames;
+  }
+  Diagnostics diag;
+  const std::vector<GroundTruthState> truth =
+      ReadAslGroundTruth(dataset_dir + "/mav0/state_groundtruth_estimate0/data.csv", &diag);
+  for (const GroundTruthState& g : truth) {
+    writer.WriteOdometry("/ground_truth", g.t_ns, g.T_w_b, g.v_w, "world_gt", "imu_gt");
+  }
+  writer.Close();
+  if (source->diagnostics().Total() + diag.Total() > 0) {
+    throw Error(bag_path + ": the simulator output did not read back cleanly (" +
+                std::to_string(source->diagnostics().Total() + diag.Total()) + " warnings)");
+  }
+  std::cout << fmt::format("sim: bag -> {} ({} IMU messages, {} frames, {} ground-truth poses)\n",
+                           bag_path, imu, frames, truth.size());
+}
+#endif
 
 void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
   if (args.list) {
@@ -39,6 +91,11 @@ void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
     return;
   }
   if (args.out.empty()) throw Error("sim: --out DIR is required");
+#ifndef VINSM_HAVE_ROSBAG
+  if (!args.bag.empty()) {
+    throw Error("sim: --bag: this build has no ROS bag support (ROS 1 packages not found)");
+  }
+#endif
   const sim::Scenario scenario = sim::LoadScenario(args.scenario);
   sim::SimOptions options;
   options.out_dir = args.out;
@@ -67,6 +124,19 @@ void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
   }
   std::cout << fmt::format("  imu rows {}, ground-truth rows {}, events {}\n", report.imu_rows,
                            report.ground_truth_rows, report.events);
+#ifdef VINSM_HAVE_ROSBAG
+  if (!args.bag.empty()) WriteSimBag(args.out, args.bag);
+#endif
+  if (!args.tracks_out.empty()) {
+    const sim::IdealTracksReport tracks =
+        sim::WriteIdealTracks(scenario, options, args.tracks, args.tracks_out);
+    std::cout << fmt::format("sim: ideal tracks -> {} ({} landmarks)\n", args.tracks_out,
+                             tracks.landmarks);
+    for (std::size_t m = 0; m < tracks.module_ids.size(); ++m) {
+      std::cout << fmt::format("  {:<10} {:5d} frames, {:6.1f} features per frame\n",
+                               tracks.module_ids[m], tracks.frames[m], tracks.mean_features[m]);
+    }
+  }
   *exit_code = 0;
 }
 
@@ -87,6 +157,16 @@ void RegisterSim(CLI::App& app, int* exit_code) {
                   "real-motion sequence folder (EuRoC ground truth + IMU) replacing the flight");
   cmd->add_option("--threads", args->threads, "render threads (output does not depend on it)")
       ->check(CLI::Range(1, 64));
+  cmd->add_option("--tracks-out", args->tracks_out,
+                  "also write ideal feature tracks (landmark projections, docs/TRACKS.md)");
+  cmd->add_option("--tracks-noise", args->tracks.pixel_noise_px,
+                  "pixel noise sigma of the ideal tracks (default 0.5)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--tracks-features", args->tracks.features_per_frame,
+                  "ideal-track features per frame and camera (default: FN / cameras)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--bag", args->bag,
+                  "also write the dataset as a ROS 1 bag (sensor_msgs/Imu, Image; docs/ROS.md)");
   cmd->add_flag("--overwrite", args->overwrite, "replace an earlier run's files in --out");
   cmd->add_flag("--list", args->list, "list the built-in presets");
   cmd->add_flag("--print", args->print, "print the YAML of the preset named by --scenario");

@@ -14,6 +14,7 @@
 #include "vinsm/core/error.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/json_writer.h"
+#include "vinsm/io/tracks.h"
 #include "vinsm/pipeline/frontend_stage.h"
 
 namespace vinsm::cli {
@@ -25,6 +26,7 @@ struct TrackArgs {
   std::string config;
   std::string out;
   std::string viz;
+  std::string export_tracks;
   bool parallel = false;
 };
 
@@ -130,6 +132,12 @@ int RunTrack(const TrackArgs& args) {
     }
   }
 
+  if (!args.export_tracks.empty()) {
+    TracksWriter writer(args.export_tracks, rig);
+    for (const TrackedFrame& tf : results) writer.Write(tf.measurement);
+    writer.Close();
+  }
+
   std::vector<ModuleStats> stats(rig.modules.size());
   JsonWriter json;
   json.BeginObject();
@@ -192,6 +200,8 @@ void RegisterTrack(CLI::App& app, int* exit_code) {
   cmd->add_option("--config", args->config, "estimator.yaml (default: DIR/estimator.yaml)");
   cmd->add_option("--out", args->out, "output JSON")->required();
   cmd->add_option("--viz", args->viz, "write track images to this folder (sequential mode)");
+  cmd->add_option("--export-tracks", args->export_tracks,
+                  "also write every processed frame's features as a tracks file (docs/TRACKS.md)");
   cmd->add_flag("--parallel", args->parallel, "one thread per front end (not deterministic)");
   cmd->callback([args, exit_code]() { *exit_code = RunTrack(*args); });
 }

@@ -1,7 +1,7 @@
 # Calibration run (docs/SIMULATOR.md): rich excitation -- roll/pitch swings of +-20 deg, varied
 # translation and yaw -- for testing ONLINE extrinsic and time-offset estimation. The true time
 # offsets are 5, 10 and 15 ms (rig_true.yaml); the emitted rig.yaml gives t_d = 0 and extrinsics
-# perturbed by 1 deg / 2 cm, and estimator.yaml turns on estimate_extrinsic and estimate_td.
+# perturbed by 2 deg / 3 cm, and estimator.yaml turns on estimate_extrinsic and estimate_td.
 name: calibration
 description: rich excitation, true t_d 5/10/15 ms, perturbed extrinsics for online calibration
 seed: 6
@@ -67,8 +67,8 @@ trajectory:
 
 given_rig:
   t_d: 0.0
-  extrinsic_rotation_error_deg: 1.0
-  extrinsic_translation_error_m: 0.02
+  extrinsic_rotation_error_deg: 2.0
+  extrinsic_translation_error_m: 0.03
 
 estimator:
   backend:

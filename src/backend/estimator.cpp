@@ -1,6 +1,7 @@
 #include "vinsm/backend/estimator.h"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -13,6 +14,7 @@
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 #include <spdlog/spdlog.h>
+#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -25,6 +27,7 @@
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/imu/imu_factor.h"
+#include "vinsm/imu/imu_propagator.h"
 
 namespace vinsm::backend {
 namespace {
@@ -43,6 +46,25 @@ constexpr double kRepropagateBg = 0.01;
 constexpr std::int64_t kMinStateIntervalNs = 1000000;
 // An interval longer than this carries no useful IMU constraint (a camera gap after a reset).
 constexpr double kMaxImuIntervalS = 10.0;
+// A state is moved to stamp + t_d once the t_d estimate has moved it by more than this; below
+// it the observations' velocity compensation (eq. 1) absorbs the difference.
+constexpr std::int64_t kRetimeNs = 500000;
+// Failure detection: a pose jump beyond this (plus the maximum speed / turn rate over the
+// interval), and fewer active landmarks than this for longer than kMaxStarvedS.
+constexpr double kMaxJumpM = 1.0;
+constexpr double kMaxTurnRad = 50.0 * M_PI / 180.0;
+constexpr double kMaxTurnRate = 10.0;  // rad/s
+constexpr int kMinActiveFeatures = 5;
+constexpr double kMaxStarvedS = 2.0;
+// After a reset the new window is placed in the old world frame only if the IMU bridges the
+// gap within this long (dead reckoning drifts quadratically).
+constexpr double kMaxDeadReckoningS = 5.0;
+// Monocular initialization: two successive alignments must agree this well on the metric
+// distance between shared frames (relative) and on the gravity direction, over at least
+// the given baseline.
+constexpr double kMaxAlignmentScaleChange = 0.03;
+constexpr double kMaxAlignmentGravityChangeRad = 1.0 * M_PI / 180.0;
+constexpr double kMinAlignmentBaseline = 0.05;
 // Failure detection thresholds (VINS-Mono's failureDetection, relaxed for fast drones).
 constexpr double kMaxSpeed = 30.0;
 constexpr double kMaxAccelBias = 2.5;
@@ -202,6 +224,16 @@ std::pair<double, double> Estimator::WindowSpan() const {
   return {NsToSec(window_.front()->t_ns), NsToSec(window_.back()->t_ns)};
 }
 
+ModuleCalib Estimator::Calibration(int module) const {
+  assert(module >= 0 && module < static_cast<int>(modules_.size()));
+  const ModuleState& mod = *modules_[module];
+  ModuleCalib calib = mod.calib;
+  calib.T_imu_cam = ReadPose(mod.ext0);
+  if (mod.stereo) calib.T_imu_cam1 = ReadPose(mod.ext1);
+  calib.t_d = mod.td[0];
+  return calib;
+}
+
 int Estimator::FrameIndex(const Frame* frame) const {
   for (std::size_t i = 0; i < window_.size(); ++i) {
     if (window_[i].get() == frame) return static_cast<int>(i);
@@ -254,6 +286,7 @@ void Estimator::ProcessFrame(const FrameMeasurement& m) {
     }
     ++stats_.initializations;
   } else {
+    RetimeFrames();
     TriangulateFeatures();
     Solve();
     RejectOutliers();
@@ -265,8 +298,9 @@ void Estimator::ProcessFrame(const FrameMeasurement& m) {
     }
   }
   if (FrameIndex(frame) < 0) return;  // initialization started after this (late) frame
-  if (frame->t_ns > last_output_t_ns_ && output_) {
-    output_({frame->module, frame->stamp_ns, frame->t_ns, frame->State()});
+  if (frame->t_ns > last_output_t_ns_) {
+    last_output_ = FrameEstimate{frame->module, frame->stamp_ns, frame->t_ns, frame->State()};
+    if (output_) output_(*last_output_);
   }
   last_output_t_ns_ = std::max(last_output_t_ns_, frame->t_ns);
   SlideWindow(m.module, frame);
@@ -541,14 +575,31 @@ void Estimator::Solve() {
     problem.AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
                              spec.blocks);
   }
-  for (const auto& mod : modules_) {
-    for (double* ext : {mod->ext0, mod->ext1}) {
+  const double second_axis_rate =
+      config_.backend.estimate_extrinsic ? SecondAxisRotationRateDegS() : 0.0;
+  for (std::size_t i = 0; i < modules_.size(); ++i) {
+    const ModuleState& mod = *modules_[i];
+    const int module = static_cast<int>(i);
+    const bool ext_free =
+        config_.backend.estimate_extrinsic && ExtrinsicExcited(module, second_axis_rate);
+    const bool td_free = config_.backend.estimate_td && TimeOffsetExcited(module);
+    for (const double* ext : {mod.ext0, mod.ext1}) {
       const auto it = in_arena.find(ext);
-      if (it != in_arena.end() && !config_.backend.estimate_extrinsic) {
-        problem.SetParameterBlockConstant(it->second);
+      if (it != in_arena.end() && problem.HasParameterBlock(it->second)) {
+        if (ext_free) {
+          ++stats_.modules[i].solves_extrinsic_free;
+        } else {
+          problem.SetParameterBlockConstant(it->second);
+        }
       }
     }
-    if (!config_.backend.estimate_td) problem.SetParameterBlockConstant(in_arena.at(mod->td));
+    if (problem.HasParameterBlock(in_arena.at(mod.td))) {
+      if (td_free) {
+        ++stats_.modules[i].solves_td_free;
+      } else {
+        problem.SetParameterBlockConstant(in_arena.at(mod.td));
+      }
+    }
   }
 
   options.linear_solver_type = ceres::DENSE_SCHUR;
@@ -562,11 +613,121 @@ void Estimator::Solve() {
   ceres::Solver::Summary summary;
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
   ceres::Solve(options, &problem, &summary);
+  last_solve_failed_ = !summary.IsSolutionUsable();
   for (const Slot& slot : slots) {
     const double* solved = in_arena.at(slot.state);
     std::copy(solved, solved + slot.size, slot.state);
   }
   RestoreGauge(oldest_before);
+}
+
+// RMS angular rate over the window about its second principal rotation axis (from the
+// gyro, bias-corrected): near zero for yaw-only motion, which leaves the extrinsic
+// unobservable along the yaw axis (Yang and Shen, "Monocular visual-inertial state estimation
+// with online initialization and camera-IMU extrinsic calibration", 2017).
+double Estimator::SecondAxisRotationRateDegS() const {
+  if (window_.size() < 2) return 0.0;
+  const Eigen::Map<const Eigen::Vector3d> bg(window_.back()->speed_bias + 6);
+  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();
+  int n = 0;
+  for (auto it = std::lower_bound(imu_.begin(), imu_.end(), window_.front()->t_ns,
+                                  [](const ImuSample&s, std::int64_t t) { return s.t_ns < t; });
+       it != imu_.end() && it->t_ns <= window_.back()->t_ns; ++it, ++n) {
+    const Eigen::Vector3d w = it->gyro - bg;
+    second_moment += w * w.transpose();
+  }
+  if (n == 0) return 0.0;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(second_moment / n);
+  return std::sqrt(std::max(eig.eigenvalues()(1), 0.0)) * 180.0 / M_PI;
+}
+
+bool Estimator::ExtrinsicExcited(int module, double second_axis_rate) const {
+  if (second_axis_rate < config_.backend.calib_min_rotation_rate_deg_s) return false;
+  int long_tracks = 0;
+  for (const auto& [key, feature] : features_) {
+    if (feature.module == module && feature.active &&
+        static_cast<int>(feature.obs.size()) >= config_.backend.calib_min_track_length) {
+      ++long_tracks;
+    }
+  }
+  return long_tracks >= config_.backend.calib_min_long_tracks;
+}
+
+// t_d moves an observation by velocity * t_d (eq. 1), so it is observable only while the
+// image moves: the median speed of the module's tracked features (new ones have no velocity
+// yet) over the window must reach the gate. Observations attached to another camera's state
+// count too: they are compensated by t_d in the same way.
+bool Estimator::TimeOffsetExcited(int module) const {
+  std::vector<double> speeds;
+  for (const auto& [key, feature] : features_) {
+    if (feature.module != module) continue;
+    for (const Observation& o : feature.obs) {
+      if (!o.f.velocity.isZero()) {
+        speeds.push_back(o.f.velocity.norm());
+      }
+    }
+  }
+  if (speeds.empty()) return false;
+  const auto mid = speeds.begin() + static_cast<std::ptrdiff_t>(speeds.size() / 2);
+  std::nth_element(speeds.begin(), mid, speeds.end());
+  return *mid * modules_[module]->focal0 >= config_.backend.td_min_feature_speed_px_s;
+}
+
+// A frame's state lives at stamp + t_d. When the t_d estimate has moved, the camera's states
+// that the prior does not hold (their values are fixed in it) move to the new time: the state
+// is shifted along the IMU motion, each observation's time compensation is re-based, and the
+// window and every feature's observations are re-sorted, the IMU intervals around moved states
+// re-integrated. The oldest state stays: the gauge and the IMU buffer start there.
+void Estimator::RetimeFrames() {
+  if (!config_.backend.estimate_td || window_.size() < 2 || imu_.empty()) return;
+  std::unordered_set<const double*> in_prior;
+  if (prior_) {
+    for (const auto& b : prior_->kept_blocks()) in_prior.insert(b.address);
+  }
+  bool moved = false;
+  for (std::size_t i = 1; i < window_.size(); ++i) {
+    Frame& f = *window_[i];
+    if (in_prior.count(f.pose)) continue;
+    const std::int64_t target = f.stamp_ns + SecToNs(modules_[f.module]->td[0]);
+    if (std::llabs(target - f.t_ns) < kRetimeNs) continue;
+    // Keep states apart (an IMU interval needs a positive length) and inside the IMU data.
+    bool clear = target > window_.front()->t_ns + kMinStateIntervalNs && target <= imu_.back().t_ns;
+    for (const auto& g : window_) {
+      if (g.get() != &f && std::llabs(g->t_ns - target) < kMinStateIntervalNs) clear = false;
+    }
+    if (!clear) continue;
+    const auto at = std::lower_bound(imu_.begin(), imu_.end(), f.t_ns,
+                                     [](const ImuSample& a, std::int64_t t) { return a.t_ns < t; });
+    const ImuSample& sample = at == imu_.end() ? imu_.back() : *at;
+    const double dt = NsToSec(target - f.t_ns);
+    ImuState state = f.State();
+    const Eigen::Vector3d a_w = state.q * (sample.accel - state.ba) + gravity_w_;
+    state.p += state.v * dt + 0.5 * a_w * dt * dt;
+    state.v += a_w * dt;
+    state.q = (state.q * ExpSO3((sample.gyro - state.bg) * dt)).normalized();
+    f.SetState(state);
+    for (const auto& key : f.keys) {
+      for (Observation& o : features_.at(key).obs) {
+        if (o.frame == &f) o.dt_to_state -= dt;
+      }
+    }
+    f.t_ns = target;
+    f.to_next.reset();
+    ++stats_.modules[f.module].frames_retimed;
+    moved = true;
+  }
+  if (!moved) return;
+  std::stable_sort(window_.begin(), window_.end(),
+                   [](const auto& a, const auto& b) { return a->t_ns < b->t_ns; });
+  for (auto& [key, feature] : features_) {
+    if (feature.obs.empty()) continue;
+    const Frame* anchor = feature.obs.front().frame;
+    std::stable_sort(
+        feature.obs.begin(), feature.obs.end(),
+        [](const Observation& a, const Observation& b) { return a.frame->t_ns < b.frame->t_ns; });
+    if (feature.obs.front().frame != anchor) feature.has_depth = false;  // new anchor
+  }
+  EnsureImuIntervals();
 }
 
 void Estimator::RestoreGauge(const Pose3& oldest_before) {
@@ -629,22 +790,104 @@ void Estimator::RejectOutliers() {
   }
 }
 
-bool Estimator::DetectFailure() const {
+bool Estimator::DetectFailure() {
+  if (last_solve_failed_) {
+    spdlog::warn("failure: the solver returned no usable solution");
+    return true;
+  }
   for (const auto& f : window_) {
     const ImuState s = f->State();
     if (!s.p.allFinite() || !s.v.allFinite() || s.v.norm() > kMaxSpeed ||
         s.ba.norm() > kMaxAccelBias || s.bg.norm() > kMaxGyroBias) {
+      spdlog::warn("failure: implausible state (|v| {:.1f} m/s, |b_a| {:.2f}, |b_g| {:.3f})",
+                   s.v.norm(), s.ba.norm(), s.bg.norm());
       return true;
     }
+  }
+  // A jump of the newest state from the last output beyond what the vehicle can move.
+  const Frame& newest = *window_.back();
+  if (last_output_ && newest.t_ns > last_output_->t_ns) {
+    const ImuState s = newest.State();
+    const double dt = NsToSec(newest.t_ns - last_output_->t_ns);
+    const double jump = (s.p - last_output_->state.p).norm();
+    const double turn = LogSO3(last_output_->state.q.conjugate() * s.q).norm();
+    if (jump > kMaxJumpM + kMaxSpeed * dt || turn > kMaxTurnRad + kMaxTurnRate * dt) {
+      spdlog::warn("failure: pose jump of {:.2f} m / {:.1f} deg in {:.3f} s", jump,
+                   turn * 180.0 / M_PI, dt);
+      return true;
+    }
+  }
+  // Too few landmarks constrain the window for too long: it is IMU dead reckoning.
+  if (last_active_features_ < kMinActiveFeatures) {
+    if (few_features_since_ns_ < 0) few_features_since_ns_ = newest.t_ns;
+    if (NsToSec(newest.t_ns - few_features_since_ns_) > kMaxStarvedS) {
+      spdlog::warn("failure: fewer than {} landmarks for {:.1f} s", kMinActiveFeatures,
+                   kMaxStarvedS);
+      return true;
+    }
+  } else {
+    few_features_since_ns_ = -1;
   }
   return false;
 }
 
 void Estimator::Reset() {
+  StartDeadReckoningAnchor();
   window_.clear();
   features_.clear();
   prior_.reset();
   initialized_ = false;
+  last_alignment_.clear();
+  few_features_since_ns_ = -1;
+  last_solve_failed_ = false;
+}
+
+// Re-initialization builds a new gravity-aligned world frame whose yaw and origin are
+// arbitrary. To continue the output in the old one, keep the last output state (it passed the
+// failure checks) and the IMU since; when the window re-initializes, the IMU carries that
+// state to the new window and fixes the new frame's yaw and origin (ContinueWorldFrame).
+void Estimator::StartDeadReckoningAnchor() { reset_anchor_ = last_output_; }
+
+void Estimator::ContinueWorldFrame(const std::vector<Frame*>& frames) {
+  if (!reset_anchor_) return;
+  const FrameEstimate anchor = *reset_anchor_;
+  reset_anchor_.reset();
+  Frame& target = *frames.back();
+  if (target.t_ns <= anchor.t_ns || NsToSec(target.t_ns - anchor.t_ns) > kMaxDeadReckoningS ||
+      imu_.empty() || imu_.front().t_ns > anchor.t_ns) {
+    spdlog::warn("re-initialized in a new world frame (no IMU bridge to the last estimate)");
+    return;
+  }
+  auto it = std::lower_bound(imu_.begin(), imu_.end(), anchor.t_ns,
+                             [](const ImuSample& s, std::int64_t t) { return s.t_ns < t; });
+  ImuSample start = *it;
+  if (it != imu_.begin() && it->t_ns > anchor.t_ns)
+    start = InterpolateImu(*(it - 1), *it, anchor.t_ns);
+  start.t_ns = anchor.t_ns;
+  ImuPropagator propagator(gravity_w_);
+  propagator.Reset(anchor.state, start);
+  for (; it != imu_.end() && it->t_ns < target.t_ns; ++it) propagator.Propagate(*it);
+  if (it != imu_.end()) {
+    propagator.Propagate(it == imu_.begin() ? *it : InterpolateImu(*(it - 1), *it, target.t_ns));
+  }
+  const ImuState& bridged = propagator.State();
+  const ImuState now = target.State();
+  const auto yaw = [](const Eigen::Quaterniond& q) {
+    const Eigen::Matrix3d R = q.toRotationMatrix();
+    return std::atan2(R(1, 0), R(0, 0));
+  };
+  const Eigen::Quaterniond R_old_new(
+      Eigen::AngleAxisd(yaw(bridged.q) - yaw(now.q), Eigen::Vector3d::UnitZ()));
+  const Eigen::Vector3d t_old_new = bridged.p - R_old_new * now.p;
+  for (const auto& f : window_) {
+    ImuState s = f->State();
+    s.p = R_old_new * s.p + t_old_new;
+    s.q = (R_old_new * s.q).normalized();
+    s.v = R_old_new * s.v;
+    f->SetState(s);
+  }
+  spdlog::info("re-initialized in the previous world frame after {:.2f} s of dead reckoning",
+               NsToSec(target.t_ns - anchor.t_ns));
 }
 
 void Estimator::UpdateLinearization() {
@@ -660,8 +903,16 @@ void Estimator::UpdateLinearization() {
 
 void Estimator::TrimImuBuffer() {
   // Keep the samples needed to rebuild any interval of the window (and one before it).
-  const std::int64_t keep_from =
+  std::int64_t keep_from =
       window_.empty() ? imu_.back().t_ns - SecToNs(1.0) : window_.front()->t_ns - SecToNs(0.1);
+  // ... and, after a reset, the samples since the last estimate while they can still bridge it.
+  if (reset_anchor_) {
+    if (NsToSec(imu_.back().t_ns - reset_anchor_->t_ns) > kMaxDeadReckoningS) {
+      reset_anchor_.reset();
+    } else {
+      keep_from = std::min(keep_from, reset_anchor_->t_ns - SecToNs(0.1));
+    }
+  }
   const auto first =
       std::lower_bound(imu_.begin(), imu_.end(), keep_from,
                        [](const ImuSample& s, std::int64_t t) { return s.t_ns < t; });
@@ -838,7 +1089,8 @@ bool Estimator::TryInitialize() {
     }
     v_r = result.v_r;
     g_r = result.g_r;
-  } else if (!MonocularAlignment(T_c0_c, T_b_c, pre, bg, &align, &v_r, &g_r)) {
+  } else if (!MonocularAlignment(T_c0_c, T_b_c, pre, bg, &align, &v_r, &g_r) ||
+             !ConsistentWithPreviousAlignment(frames, align, g_r)) {
     return false;
   }
   ApplyInitialization(frames, align, v_r, g_r, bg);
@@ -914,6 +1166,49 @@ bool Estimator::MonocularCameraPoses(const std::vector<Frame*>& frames,
   return true;
 }
 
+// A monocular alignment is accepted only when the next attempt, over a window shifted by at
+// least one frame, agrees with it: the metric distance between the frames both windows share
+// and the gravity direction in the body frame. One window's alignment can pass every check
+// and still carry a scale error of a few percent (weak excitation, a bad SfM); the estimator
+// then starts from it and keeps part of that error.
+bool Estimator::ConsistentWithPreviousAlignment(const std::vector<Frame*>& frames,
+                                                const std::vector<AlignmentFrame>& align,
+                                                const Eigen::Vector3d& g_r) {
+  std::vector<AlignedFrame> current;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    current.push_back({frames[k]->id, align[k].p_r_b, align[k].q_r_b.conjugate() * g_r});
+  }
+  const AlignedFrame* first_old = nullptr;
+  const AlignedFrame* first_new = nullptr;
+  const AlignedFrame* last_old = nullptr;
+  const AlignedFrame* last_new = nullptr;
+  for (const AlignedFrame& a : current) {
+    for (const AlignedFrame& b : last_alignment_) {
+      if (a.id != b.id) continue;
+      if (!first_new) {
+        first_new = &a;
+        first_old = &b;
+      }
+      last_new = &a;
+      last_old = &b;
+    }
+  }
+  bool consistent = false;
+  if (first_new && first_new != last_new) {
+    const double d_old = (last_old->p_r_b - first_old->p_r_b).norm();
+    const double d_new = (last_new->p_r_b - first_new->p_r_b).norm();
+    const double gravity_angle = std::acos(
+        std::clamp(last_old->g_b.normalized().dot(last_new->g_b.normalized()), -1.0, 1.0));
+    consistent = d_old >= kMinAlignmentBaseline &&
+                 std::abs(d_new - d_old) <= kMaxAlignmentScaleChange * d_old &&
+                 gravity_angle <= kMaxAlignmentGravityChangeRad;
+    spdlog::debug("monocular alignment check: baseline {:.3f} -> {:.3f} m, gravity {:.2f} deg",
+                  d_old, d_new, gravity_angle * 180.0 / M_PI);
+  }
+  last_alignment_ = std::move(current);
+  return consistent;
+}
+
 bool Estimator::MonocularAlignment(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
                                    const std::vector<Preintegration>& pre,
                                    const Eigen::Vector3d& bg, std::vector<AlignmentFrame>* align,
@@ -969,6 +1264,7 @@ void Estimator::ApplyInitialization(const std::vector<Frame*>& frames,
   for (const auto& f : window_) {
     if (!f->has_state) PredictState(f.get());
   }
+  ContinueWorldFrame(frames);
   for (auto& [key, feature] : features_) feature.has_depth = false;
   // The window's first prior: the biases of its oldest frame.
   const BiasPriorFactor bias_prior(Eigen::Vector3d::Zero(), bg, opt.init_accel_bias_sigma,

@@ -69,21 +69,37 @@ std::vector<std::size_t> ParallelFrontend::DroppedForOverload() const {
   return dropped;
 }
 
+void ParallelFrontend::SetWindowSpan(double t_oldest, double t_newest) {
+  std::lock_guard<std::mutex> lock(coordinator_mutex_);
+  coordinator_.SetWindowSpan(t_oldest, t_newest);
+}
+
+std::exception_ptr ParallelFrontend::error() const {
+  std::lock_guard<std::mutex> lock(coordinator_mutex_);
+  return error_;
+}
+
 void ParallelFrontend::Worker(int module) {
-  while (std::optional<CameraFrame> frame = queues_[module]->Pop()) {
-    int budget;
-    int probe;
-    {
+  // An exception must not leave the thread (std::terminate): it is kept for the caller.
+  try {
+    while (std::optional<CameraFrame> frame = queues_[module]->Pop()) {
+      int budget;
+      int probe;
+      {
+        std::lock_guard<std::mutex> lock(coordinator_mutex_);
+        budget = coordinator_.Budget(module);
+        probe = coordinator_.ProbeCount();
+      }
+      TrackedFrame out;
+      out.measurement = trackers_[module]->Process(*frame, budget, probe);
       std::lock_guard<std::mutex> lock(coordinator_mutex_);
-      budget = coordinator_.Budget(module);
-      probe = coordinator_.ProbeCount();
+      out.decision = coordinator_.OnFrame(out.measurement);
+      out.budgets = coordinator_.Budgets();
+      sink_(std::move(out));
     }
-    TrackedFrame out;
-    out.measurement = trackers_[module]->Process(*frame, budget, probe);
+  } catch (...) {
     std::lock_guard<std::mutex> lock(coordinator_mutex_);
-    out.decision = coordinator_.OnFrame(out.measurement);
-    out.budgets = coordinator_.Budgets();
-    sink_(std::move(out));
+    if (!error_) error_ = std::current_exception();
   }
 }
 

@@ -1,8 +1,11 @@
 #include "vinsm/pipeline/vio_runner.h"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <deque>
+#include <limits>
+#include <optional>
 #include <variant>
 
 #include <opencv2/core/utility.hpp>
@@ -63,16 +66,7 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
   estimator.SetOutputCallback([&](const backend::FrameEstimate& e) {
     result.trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
     result.states.push_back(e);
-    const auto after = std::find_if(recent.begin(), recent.end(),
-                                    [&](const ImuSample& s) { return s.t_ns >= e.t_ns; });
-    if (after == recent.end()) return;
-    ImuSample at = *after;
-    if (after != recent.begin() && after->t_ns > e.t_ns)
-      at = InterpolateImu(*(after - 1), *after, e.t_ns);
-    at.t_ns = e.t_ns;
-    propagator.Reset(e.state, at);
-    for (auto it = after; it != recent.end(); ++it) propagator.Propagate(*it);
-    propagating = true;
+    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
   });
 
   while (auto m = source->Next()) {
@@ -109,6 +103,86 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
   }
   estimator.Finish();
   result.backend = estimator.stats();
+  for (std::size_t i = 0; i < result.rig.modules.size(); ++i) {
+    result.calibration.push_back(estimator.Calibration(static_cast<int>(i)));
+  }
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurement>& frames,
+                         const RigConfig& rig, const EstimatorConfig& config,
+                         const RunOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<int> cameras = options.cameras;
+  if (cameras.empty()) {
+    for (std::size_t i = 0; i < rig.modules.size(); ++i) cameras.push_back(static_cast<int>(i));
+  }
+  RunResult result;
+  result.rig = SelectModules(rig, cameras);
+  ValidateAgainstRig(config, static_cast<int>(result.rig.modules.size()));
+  std::vector<int> to_selected(rig.modules.size(), -1);
+  for (std::size_t i = 0; i < cameras.size(); ++i) to_selected[cameras[i]] = static_cast<int>(i);
+  // The back end's initialization uses OpenCV too: one thread, as in RunVio.
+  if (config.sequential) cv::setNumThreads(1);
+
+  std::vector<double> t_d;
+  for (const ModuleCalib& m : result.rig.modules) t_d.push_back(m.t_d);
+  Coordinator coordinator(config.coordinator, t_d);
+  backend::Estimator estimator(result.rig, config);
+  for (const ModuleCalib& m : result.rig.modules) result.modules.push_back({m.id});
+  std::deque<ImuSample> recent;
+  ImuPropagator propagator(GravityW(rig.imu.gravity_magnitude));
+  bool propagating = false;
+  estimator.SetOutputCallback([&](const backend::FrameEstimate& e) {
+    result.trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
+    result.states.push_back(e);
+    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
+  });
+
+  std::optional<Measurement> pending = imu->Next();
+  // Feeds the IMU samples stamped up to `t_ns` (all of them for the maximum).
+  const auto feed_imu = [&](std::int64_t t_ns) {
+    for (; pending && MeasurementTime(*pending) <= t_ns; pending = imu->Next()) {
+      const auto* sample = std::get_if<ImuSample>(&*pending);
+      if (!sample) continue;
+      recent.push_back(*sample);
+      if (recent.size() > kRecentImuSamples) recent.pop_front();
+      estimator.AddImu(*sample);
+      if (propagating) {
+        const ImuState& s = propagator.Propagate(*sample);
+        result.imu_rate.push_back({NsToSec(sample->t_ns), Pose3(s.q, s.p)});
+      }
+    }
+  };
+  FrameMeasurement m;  // reused: copy-assignment keeps the feature buffer
+  for (const FrameMeasurement& in : frames) {
+    assert(in.module >= 0 && in.module < static_cast<int>(to_selected.size()));
+    if (to_selected[in.module] < 0) continue;
+    feed_imu(in.t_ns);
+    m = in;
+    m.module = to_selected[in.module];
+    m.budget = coordinator.Budget(m.module);
+    const FrameDecision decision = coordinator.OnFrame(m);
+    ModuleRunStats& s = result.modules[m.module];
+    ++s.frames_received;
+    s.features_sum += static_cast<double>(m.features.size());
+    if (decision.action == FrameAction::kDrop) {
+      ++s.frames_dropped;
+    } else {
+      ++s.frames_forwarded;
+    }
+    estimator.AddFrame(m, decision);
+    const auto [oldest, newest] = estimator.WindowSpan();
+    coordinator.SetWindowSpan(oldest, newest);
+    if (options.after_frame) options.after_frame(estimator);
+  }
+  feed_imu(std::numeric_limits<std::int64_t>::max());
+  estimator.Finish();
+  result.backend = estimator.stats();
+  for (std::size_t i = 0; i < result.rig.modules.size(); ++i) {
+    result.calibration.push_back(estimator.Calibration(static_cast<int>(i)));
+  }
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

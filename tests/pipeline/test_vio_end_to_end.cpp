@@ -9,6 +9,7 @@
 #include "test_data.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
+#include "vinsm/core/geometry.h"
 #include "vinsm/core/time.h"
 #include "vinsm/eval/evaluate.h"
 #include "vinsm/imu/imu_propagator.h"
@@ -142,6 +143,87 @@ TEST(VioEndToEnd, CiFlightMonocularCameraAloneInitializesAndTracks) {
   const double ate = PosYawAte(GroundTruthTrajectory(dir), result.trajectory);
   EXPECT_LT(ate, 0.15);
   std::cout << "ci_flight, front camera only: ATE " << ate << " m\n";
+}
+
+// Online calibration (issue 6): the calibration flight's rig.yaml gives every camera t_d = 0
+// and extrinsics off by 3 cm / 2 deg; the true t_d are 5, 10 and 15 ms. The estimates must
+// reach 1 cm per axis, 0.5 deg and 1 ms.
+TEST(VioEndToEnd, OnlineCalibrationConvergesOnTheCalibrationFlight) {
+  const std::string dir = testing::MakeTempDir("vio_calibration");
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim_options.duration_s = 14.0;
+  sim::RunSimulation(sim::LoadScenario("calibration"), sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const RigConfig truth = LoadRigConfig(dir + "/rig_true.yaml");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  ASSERT_TRUE(config.backend.estimate_extrinsic && config.backend.estimate_td);
+  auto source = OpenAslDataset(dir, rig);
+  const RunResult result = RunVio(source.get(), rig, config);
+  EXPECT_EQ(result.backend.resets, 0);
+  ASSERT_EQ(result.calibration.size(), truth.modules.size());
+  for (std::size_t m = 0; m < truth.modules.size(); ++m) {
+    const ModuleCalib& t = truth.modules[m];
+    const auto error = [&](const ModuleCalib& c) {
+      return std::make_pair(t.T_imu_cam.Inverse() * c.T_imu_cam, std::abs(c.t_d - t.t_d));
+    };
+    const auto [given_T, given_td] = error(rig.modules[m]);
+    const auto [est_T, est_td] = error(result.calibration[m]);
+    const double given_deg = LogSO3(given_T.q).norm() * 180.0 / M_PI;
+    const double est_deg = LogSO3(est_T.q).norm() * 180.0 / M_PI;
+    // The test starts far from the truth...
+    EXPECT_GT(given_deg, 1.9) << t.id;
+    EXPECT_GT(given_T.p.norm(), 0.025) << t.id;
+    EXPECT_GT(given_td, 0.004) << t.id;
+    // ... and ends near it.
+    EXPECT_LT(est_T.p.cwiseAbs().maxCoeff(), 0.01) << t.id;
+    EXPECT_LT(est_deg, 0.5) << t.id;
+    EXPECT_LT(est_td, 0.001) << t.id;
+    EXPECT_GT(result.backend.modules[m].solves_extrinsic_free, 0) << t.id;
+    std::cout << t.id << ": extrinsic error " << est_T.p.transpose() * 100.0 << " cm, " << est_deg
+              << " deg (given " << given_deg << " deg), t_d error " << est_td * 1e3
+              << " ms; solves with the extrinsic free "
+              << result.backend.modules[m].solves_extrinsic_free << ", t_d free "
+              << result.backend.modules[m].solves_td_free << ", states re-timed "
+              << result.backend.modules[m].frames_retimed << "\n";
+  }
+}
+
+// Every camera unplugged for 2 s mid-flight, then back (issue 6): the estimate recovers.
+TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
+  const std::string dir = testing::MakeTempDir("vio_all_cameras_lost");
+  sim::Scenario scenario = sim::LoadScenario("ci_flight");
+  constexpr double kLost = 14.0;
+  constexpr double kBack = 16.0;
+  for (int m = 0; m < static_cast<int>(scenario.rig.modules.size()); ++m) {
+    scenario.faults.push_back({kLost, m, sim::FaultKind::kUnplug});
+    scenario.faults.push_back({kBack, m, sim::FaultKind::kPlug});
+  }
+  std::stable_sort(scenario.faults.begin(), scenario.faults.end(),
+                   [](const sim::FaultEvent& a, const sim::FaultEvent& b) { return a.t < b.t; });
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim_options.duration_s = 24.0;
+  sim::RunSimulation(scenario, sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto source = OpenAslDataset(dir, rig);
+  const RunResult result = RunVio(source.get(), rig, config);
+  ASSERT_FALSE(result.trajectory.empty());
+  const Trajectory gt = GroundTruthTrajectory(dir);
+  const double t0 = gt.front().t;
+  Trajectory after;
+  for (const StampedPose& p : result.trajectory) {
+    if (p.t > t0 + kBack + 1.0) after.push_back(p);
+  }
+  ASSERT_GT(after.size(), 100u) << "no output after the cameras came back";
+  const double ate = PosYawAte(gt, result.trajectory);
+  EXPECT_LT(ate, 0.15);
+  EXPECT_LT(PosYawAte(gt, after), 0.05);
+  std::cout << "all cameras lost for 2 s: ATE " << ate << " m, after recovery "
+            << PosYawAte(gt, after) << " m, resets " << result.backend.resets << "\n";
 }
 
 TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {

@@ -5,6 +5,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -40,10 +41,13 @@ struct WindowFrameInfo {
 
 /// Back-end counters per module (summary.json `cameras`).
 struct ModuleBackendStats {
-  int frames_inserted = 0;      ///< new window states
-  int frames_attached = 0;      ///< measurements joined to another camera's state
-  int frames_marginalized = 0;  ///< left the window as its oldest frame (Schur complement)
-  int frames_discarded = 0;     ///< dropped as a non-keyframe (visual data discarded)
+  int frames_inserted = 0;        ///< new window states
+  int frames_attached = 0;        ///< measurements joined to another camera's state
+  int frames_marginalized = 0;    ///< left the window as its oldest frame (Schur complement)
+  int frames_discarded = 0;       ///< dropped as a non-keyframe (visual data discarded)
+  int frames_retimed = 0;         ///< states moved to stamp + the new t_d estimate
+  int solves_extrinsic_free = 0;  ///< solves with T_imu_cam free (excitation gate open)
+  int solves_td_free = 0;         ///< solves with t_d free
 };
 
 struct EstimatorStats {
@@ -95,6 +99,9 @@ class Estimator {
 
   bool initialized() const { return initialized_; }
   const EstimatorStats& stats() const { return stats_; }
+  /// Module `module`'s calibration as currently estimated: T_imu_cam (and T_imu_cam1) and t_d
+  /// move only when online calibration is on (BackendOptions::estimate_extrinsic / estimate_td).
+  ModuleCalib Calibration(int module) const;
   /// The frames of the window in order.
   std::vector<WindowFrameInfo> Window() const;
   /// State time (s) of the oldest and newest window frame ({0, 0} when empty).
@@ -120,14 +127,23 @@ class Estimator {
   void RemoveObservationsOf(const Frame* frame, bool transfer_depth);
   void TriangulateFeatures();
   void Solve();
+  double SecondAxisRotationRateDegS() const;
+  bool ExtrinsicExcited(int module, double second_axis_rate) const;
+  bool TimeOffsetExcited(int module) const;
+  void RetimeFrames();
   void RestoreGauge(const Pose3& oldest_before);
   void RejectOutliers();
-  bool DetectFailure() const;
+  bool DetectFailure();
+  void StartDeadReckoningAnchor();
+  void ContinueWorldFrame(const std::vector<Frame*>& frames);
   void Reset();
   bool TryInitialize();
   bool MetricCameraPoses(int module, const std::vector<Frame*>& frames,
                          std::vector<Pose3>* T_c0_c) const;
   bool MonocularCameraPoses(const std::vector<Frame*>& frames, std::vector<Pose3>* T_c0_c) const;
+  bool ConsistentWithPreviousAlignment(const std::vector<Frame*>& frames,
+                                       const std::vector<AlignmentFrame>& align,
+                                       const Eigen::Vector3d& g_r);
   bool MonocularAlignment(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
                           const std::vector<Preintegration>& pre, const Eigen::Vector3d& bg,
                           std::vector<AlignmentFrame>* align, std::vector<Eigen::Vector3d>* v_r,
@@ -155,6 +171,20 @@ class Estimator {
   std::shared_ptr<const MarginalizationPrior> prior_;
 
   bool initialized_ = false;
+  /// The last monocular alignment that passed, per frame id: metric position in its reference
+  /// frame and gravity in the body frame (both independent of the SfM's arbitrary gauge).
+  struct AlignedFrame {
+    std::int64_t id;
+    Eigen::Vector3d p_r_b;
+    Eigen::Vector3d g_b;
+  };
+  std::vector<AlignedFrame> last_alignment_;
+  /// The last output before a reset: the re-initialized window is placed in the old world
+  /// frame by dead reckoning from it (docs/BACKEND.md, "Failure detection and recovery").
+  std::optional<FrameEstimate> reset_anchor_;
+  std::optional<FrameEstimate> last_output_;
+  bool last_solve_failed_ = false;
+  std::int64_t few_features_since_ns_ = -1;  ///< first solve of a run of starved solves
   std::int64_t next_frame_id_ = 0;
   std::int64_t last_output_t_ns_ = 0;
   int last_active_features_ = 0;

@@ -51,8 +51,20 @@ struct BackendOptions {
   double reprojection_huber_px = 1.0;    ///< robust loss scale, pixels at the camera focal
   double outlier_reprojection_px = 3.0;  ///< features above this after a solve are removed
   double imu_noise_scale = 1.0;          ///< multiplies the rig's IMU noise densities
-  bool estimate_extrinsic = false;
-  bool estimate_td = false;
+  bool estimate_extrinsic = false;  ///< optimise T_imu_cam online, while the gate below is open
+  bool estimate_td = false;         ///< optimise t_d online, while the gate below is open
+  /// Excitation gate of online calibration (docs/BACKEND.md, "Online calibration"): T_imu_cam is
+  /// free in a solve only when the window's RMS angular rate about its second principal axis
+  /// reaches this (one rotation axis leaves the extrinsic unobservable along it); 0 disables
+  /// the gate.
+  double calib_min_rotation_rate_deg_s = 5.0;
+  /// ... and the module has this many features tracked over at least calib_min_track_length
+  /// window frames.
+  int calib_min_long_tracks = 10;
+  int calib_min_track_length = 4;
+  /// t_d is free only when the module's tracked features move at least this fast (median over
+  /// its window frames, pixels/s): with a still image the time offset is unobservable.
+  double td_min_feature_speed_px_s = 20.0;
   double depth_gate_m = 0.3;           ///< depth factors disagreeing more than this are gated
   int init_min_frames = 8;             ///< frames of the initializing camera before alignment
   int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization

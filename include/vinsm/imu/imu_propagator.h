@@ -1,6 +1,8 @@
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
+#include <iterator>
 
 #include <Eigen/Core>
 
@@ -23,6 +25,25 @@ class ImuPropagator {
   /// Advances to `sample.t_ns` and returns the state there. Samples not after the current time
   /// are ignored (the state is returned unchanged).
   const ImuState& Propagate(const ImuSample& sample);
+
+  /// Restarts from `state`, valid at `t_ns`, and replays the buffered samples after it:
+  /// `recent` is a time-ordered container of ImuSample (the measurement at t_ns is
+  /// interpolated between its neighbours). This is how the IMU-rate output takes a new estimate
+  /// that is older than the newest sample. Returns false, changing nothing, when no sample of
+  /// `recent` reaches t_ns.
+  template <typename Samples>
+  bool Rebase(const ImuState& state, std::int64_t t_ns, const Samples& recent) {
+    const auto after = std::find_if(recent.begin(), recent.end(),
+                                    [&](const ImuSample& s) { return s.t_ns >= t_ns; });
+    if (after == recent.end()) return false;
+    ImuSample at = *after;
+    if (after != recent.begin() && after->t_ns > t_ns)
+      at = InterpolateImu(*std::prev(after), *after, t_ns);
+    at.t_ns = t_ns;
+    Reset(state, at);
+    for (auto it = after; it != recent.end(); ++it) Propagate(*it);
+    return true;
+  }
 
   const ImuState& State() const { return state_; }
   std::int64_t TimeNs() const { return last_.t_ns; }

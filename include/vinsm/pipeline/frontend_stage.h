@@ -1,5 +1,6 @@
 #pragma once
 
+#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -43,7 +44,7 @@ class SequentialFrontend {
 /// (bounded; the oldest frame is dropped and counted when a front end falls behind), each
 /// worker tracks with its camera's budget at the time it starts, and the coordinator (behind a
 /// short mutex) decides. `sink` is called from the worker threads, serialised by the same mutex,
-/// in completion order.
+/// in completion order. A worker that throws stops taking frames; error() reports it.
 class ParallelFrontend {
  public:
   using Sink = std::function<void(TrackedFrame&&)>;
@@ -59,6 +60,10 @@ class ParallelFrontend {
   void Finish();
   /// Frames dropped because a front end was still busy, per module.
   std::vector<std::size_t> DroppedForOverload() const;
+  /// Back-end feedback to the coordinator (Coordinator::SetWindowSpan); any thread.
+  void SetWindowSpan(double t_oldest, double t_newest);
+  /// The first exception a worker threw, or null. Check after Finish().
+  std::exception_ptr error() const;
 
  private:
   void Worker(int module);
@@ -66,8 +71,9 @@ class ParallelFrontend {
   std::vector<std::unique_ptr<FeatureTracker>> trackers_;
   std::vector<std::unique_ptr<BoundedQueue<CameraFrame>>> queues_;
   Coordinator coordinator_;
-  std::mutex coordinator_mutex_;
+  mutable std::mutex coordinator_mutex_;  ///< also guards error_
   Sink sink_;
+  std::exception_ptr error_;
   std::vector<std::thread> threads_;
 };
 

@@ -7,6 +7,7 @@
 #include "vinsm/backend/estimator.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
+#include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
 
@@ -39,6 +40,8 @@ struct RunResult {
   /// propagated through the samples that followed it (ImuPropagator); rows are written once.
   Trajectory imu_rate;
   std::vector<ModuleRunStats> modules;
+  /// Each selected module's calibration at the end of the run (online estimates, if enabled).
+  std::vector<ModuleCalib> calibration;
   backend::EstimatorStats backend;
   double wall_s = 0.0;
 };
@@ -52,5 +55,17 @@ RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras);
 /// coordinator decides, and the back end takes the IMU and the forwarded frames.
 RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const EstimatorConfig& config,
                  const RunOptions& options = {});
+
+/// RunVio on precomputed feature tracks (docs/TRACKS.md, `vinsm run --tracks`): the IMU
+/// samples of `imu` (its camera frames, if any, are ignored) and the frames of `frames` (module
+/// indices into `rig`, ordered by stamp then module, as ReadTracks gives them) are merged as an
+/// ASL folder's stream is (IMU first at equal stamps). No image front end runs: each frame goes
+/// to the coordinator, whose budget is recorded but not applied (every feature is kept) and
+/// whose allocation and priorities follow the tracked counts, then to the back end, exactly as
+/// in RunVio. Tracks exported from a sequential run therefore give the same trajectory when
+/// the coordinator saw the same counts (docs/TRACKS.md: exploration_features 0 or one camera).
+RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurement>& frames,
+                         const RigConfig& rig, const EstimatorConfig& config,
+                         const RunOptions& options = {});
 
 }  // namespace vinsm

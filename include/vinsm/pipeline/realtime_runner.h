@@ -1,0 +1,92 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "vinsm/imu/imu_types.h"
+#include "vinsm/pipeline/vio_runner.h"
+
+namespace vinsm {
+
+/// Real-time playback through the concurrent pipeline (`vinsm run --realtime`,
+/// docs/REALTIME.md).
+struct RealtimeOptions {
+  double speed = 1.0;  ///< sensor seconds played per wall-clock second (> 0)
+  /// Frames that may wait for a busy front end; a newer frame beyond that drops the oldest.
+  std::size_t frontend_queue_capacity = 1;
+  /// Forwarded frames that may wait for a busy back end (all cameras together).
+  std::size_t backend_queue_capacity = 4;
+  /// The back end takes a frame once IMU samples up to stamp + t_d + margin have been added,
+  /// so the estimator never has to hold it back (room for online t_d changes).
+  double imu_margin_s = 0.005;
+  /// Measurements read (and images decoded) ahead of their release time.
+  std::size_t read_ahead = 64;
+  /// SCHED_FIFO priority of the player and the IMU-propagation thread (0: normal scheduling).
+  /// On a loaded machine the IMU-rate latency depends on it; without the privilege the
+  /// threads keep normal scheduling (RealtimeStats::imu_thread_priority_granted).
+  int imu_thread_priority = 10;
+  /// Called on the IMU-propagation thread with every IMU-rate state (time on the IMU clock);
+  /// it runs inside the measured latency, so it must be quick.
+  std::function<void(std::int64_t t_ns, const ImuState&)> imu_output;
+};
+
+/// Nearest-rank percentiles of a latency sample, milliseconds.
+struct LatencyStats {
+  std::size_t count = 0;
+  double p50_ms = 0.0;
+  double p99_ms = 0.0;
+  double max_ms = 0.0;
+};
+
+/// Where each camera's frames went in a real-time run. With ModuleRunStats:
+/// frames_released = frames_received + dropped_overload_frontend and
+/// frames_forwarded = frames_to_backend + dropped_overload_backend.
+struct ModuleRealtimeStats {
+  int frames_released = 0;            ///< handed to its front end by the player
+  int dropped_overload_frontend = 0;  ///< replaced by a newer frame while its front end was busy
+  int dropped_overload_backend = 0;   ///< forwarded, replaced while the back end was busy
+  int frames_to_backend = 0;          ///< forwarded frames the back end took
+};
+
+struct RealtimeStats {
+  double speed = 1.0;
+  std::vector<ModuleRealtimeStats> modules;
+  std::size_t imu_samples = 0;  ///< released by the player
+  /// Samples the propagation thread took before it had an estimate to start from (no output).
+  std::size_t imu_without_estimate = 0;
+  /// Release (player) to IMU-rate output (propagation thread), every output.
+  LatencyStats imu_latency;
+  /// The same for the samples released while the back end was processing a frame (solve).
+  LatencyStats imu_latency_during_solve;
+  /// Of those, the samples output before that solve ended: the path did not wait for it.
+  std::size_t imu_output_before_solve_end = 0;
+  int backend_calls = 0;        ///< frames the back end processed (intervals of "during solve")
+  double backend_busy_s = 0.0;  ///< wall time spent in them
+  double max_release_late_ms = 0.0;  ///< worst delay of the player behind the sensor schedule
+  bool imu_thread_priority_granted = false;  ///< both threads ran with imu_thread_priority
+};
+
+struct RealtimeRunResult {
+  RunResult run;  ///< as RunVio; imu_rate holds one row per output of the propagation thread
+  RealtimeStats realtime;
+};
+
+/// Plays `source` at sensor rate (times `realtime.speed`) through the concurrent pipeline:
+/// a reader thread decodes ahead; the player (calling thread) releases every measurement at its
+/// stamp on steady_clock; IMU samples go to the IMU-propagation thread and to the back-end
+/// thread; frames go to ParallelFrontend (one thread per camera, coordinator behind a mutex),
+/// whose forwarded frames reach the back-end thread through a bounded queue. The back end owns
+/// the Estimator and publishes each estimate into a slot that the propagation thread reads
+/// without ever waiting on a solve. `config.sequential` is forced false (wall-clock solver
+/// budget). options.after_frame runs on the back-end thread. Not deterministic. Rethrows the
+/// first exception of any stage after stopping all threads.
+RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig,
+                                 const EstimatorConfig& config, const RunOptions& options = {},
+                                 const RealtimeOptions& realtime = {});
+
+/// Nearest-rank p50 / p99 / max of `ms` (taken by value: it is sorted).
+LatencyStats SummarizeLatency(std::vector<double> ms);
+
+}  // namespace vinsm

@@ -1,0 +1,465 @@
+#include "vinsm_node.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <variant>
+
+#include <fmt/format.h>
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "vinsm/backend/factors/triangulation.h"
+#include "vinsm/core/error.h"
+#include "vinsm/core/time.h"
+#include "vinsm/io/image_decode.h"
+
+namespace vinsm::ros_node {
+namespace {
+
+// IMU samples kept by the IMU callback for re-basing on an estimate (10 s at 200 Hz): estimates
+// lag the newest sample by the reorder delay plus a solve.
+constexpr std::size_t kRecentImuSamples = 2000;
+// Frames whose estimate has not come yet (they wait for IMU, or were dropped by the back end).
+constexpr std::size_t kKeptFramePoints = 64;
+// Time going back by more than this restarts the estimator (a bag played again, `rosbag play -l`).
+constexpr std::int64_t kRestartJumpNs = 1'000'000'000;
+
+ros::Time ToRos(std::int64_t t_ns) {
+  ros::Time t;
+  t.fromNSec(static_cast<std::uint64_t>(std::max<std::int64_t>(t_ns, 0)));
+  return t;
+}
+
+std::int64_t FromRos(const ros::Time& t) {
+  return static_cast<std::int64_t>(t.sec) * 1'000'000'000 + static_cast<std::int64_t>(t.nsec);
+}
+
+void SetPose(const Pose3& T, geometry_msgs::Pose* pose) {
+  pose->position.x = T.p.x();
+  pose->position.y = T.p.y();
+  pose->position.z = T.p.z();
+  pose->orientation.x = T.q.x();
+  pose->orientation.y = T.q.y();
+  pose->orientation.z = T.q.z();
+  pose->orientation.w = T.q.w();
+}
+
+geometry_msgs::TransformStamped Transform(const Pose3& T, const ros::Time& stamp,
+                                          const std::string& parent, const std::string& child) {
+  geometry_msgs::TransformStamped msg;
+  msg.header.stamp = stamp;
+  msg.header.frame_id = parent;
+  msg.child_frame_id = child;
+  msg.transform.translation.x = T.p.x();
+  msg.transform.translation.y = T.p.y();
+  msg.transform.translation.z = T.p.z();
+  msg.transform.rotation.x = T.q.x();
+  msg.transform.rotation.y = T.q.y();
+  msg.transform.rotation.z = T.q.z();
+  msg.transform.rotation.w = T.q.w();
+  return msg;
+}
+
+nav_msgs::Odometry Odometry(const ImuState& s, const Eigen::Vector3d& omega_b,
+                            const ros::Time& stamp, const NodeParams& params) {
+  nav_msgs::Odometry msg;
+  msg.header.stamp = stamp;
+  msg.header.frame_id = params.world_frame;
+  msg.child_frame_id = params.body_frame;
+  SetPose(Pose3(s.q, s.p), &msg.pose.pose);
+  // REP 103 / nav_msgs: the twist is in the child (body) frame.
+  const Eigen::Vector3d v_b = s.q.conjugate() * s.v;
+  msg.twist.twist.linear.x = v_b.x();
+  msg.twist.twist.linear.y = v_b.y();
+  msg.twist.twist.linear.z = v_b.z();
+  msg.twist.twist.angular.x = omega_b.x();
+  msg.twist.twist.angular.y = omega_b.y();
+  msg.twist.twist.angular.z = omega_b.z();
+  return msg;
+}
+
+std::string CameraFrameId(const ModuleCalib& m, int camera) {
+  return m.id + (camera == 0 ? "_cam0" : "_cam1");
+}
+
+}  // namespace
+
+NodeParams ReadNodeParams(const ros::NodeHandle& pnh) {
+  NodeParams p;
+  if (!pnh.getParam("rig", p.rig_path) || p.rig_path.empty()) {
+    throw Error(pnh.getNamespace() + "/rig: parameter missing (expected the path of rig.yaml)");
+  }
+  pnh.param("config", p.config_path, p.config_path);
+  pnh.param("world_frame", p.world_frame, p.world_frame);
+  pnh.param("body_frame", p.body_frame, p.body_frame);
+  pnh.param("reorder_delay", p.input.reorder_delay_s, p.input.reorder_delay_s);
+  pnh.param("stereo_tolerance", p.input.stereo_tolerance_s, p.input.stereo_tolerance_s);
+  pnh.param("depth_tolerance", p.input.depth_tolerance_s, p.input.depth_tolerance_s);
+  pnh.param("idle_flush", p.idle_flush_s, p.idle_flush_s);
+  pnh.param("path_period", p.path_period_s, p.path_period_s);
+  for (const auto& [name, value] : {std::pair{"reorder_delay", p.input.reorder_delay_s},
+                                    {"stereo_tolerance", p.input.stereo_tolerance_s},
+                                    {"depth_tolerance", p.input.depth_tolerance_s},
+                                    {"idle_flush", p.idle_flush_s}}) {
+    if (!(value >= 0.0) || !std::isfinite(value)) {
+      throw Error(fmt::format("{}/{}: {} (expected a finite number >= 0, seconds)",
+                              pnh.getNamespace(), name, value));
+    }
+  }
+  return p;
+}
+
+VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
+                     const NodeParams& params)
+    : nh_(nh),
+      pnh_(pnh),
+      params_(params),
+      rig_(LoadRigConfig(params.rig_path)),
+      config_(params.config_path.empty() ? EstimatorConfig{}
+                                         : LoadEstimatorConfig(params.config_path)),
+      input_(rig_, params.input),
+      propagator_(GravityW(rig_.imu.gravity_magnitude)) {
+  ValidateAgainstRig(config_, static_cast<int>(rig_.modules.size()));
+  if (config_.sequential) cv::setNumThreads(1);
+  odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("odometry", 100);
+  imu_odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("imu_odometry", 1000);
+  path_pub_ = pnh_.advertise<nav_msgs::Path>("path", 2);
+  cloud_pub_ = pnh_.advertise<sensor_msgs::PointCloud2>("point_cloud", 10);
+  for (const ModuleCalib& m : rig_.modules) {
+    ModulePubs pubs;
+    pubs.pose = pnh_.advertise<geometry_msgs::PoseStamped>("camera/" + m.id + "/pose", 100);
+    pubs.extrinsic =
+        pnh_.advertise<geometry_msgs::PoseStamped>("camera/" + m.id + "/extrinsic", 100);
+    pubs.tracks = pnh_.advertise<sensor_msgs::Image>("camera/" + m.id + "/tracks", 4);
+    module_pubs_.push_back(pubs);
+  }
+  path_.header.frame_id = params_.world_frame;
+  ResetPipeline();
+}
+
+VinsmNode::~VinsmNode() {
+  if (image_spinner_) image_spinner_->stop();
+  if (imu_spinner_) imu_spinner_->stop();
+  {
+    std::lock_guard<std::mutex> lock(input_mutex_);
+    stop_ = true;
+  }
+  input_cv_.notify_all();
+  if (processing_.joinable()) processing_.join();
+}
+
+void VinsmNode::Start() {
+  ros::SubscribeOptions imu_options = ros::SubscribeOptions::create<sensor_msgs::Imu>(
+      rig_.imu.topic, 2000, [this](const sensor_msgs::ImuConstPtr& msg) { OnImu(msg); },
+      ros::VoidPtr(), &imu_queue_);
+  imu_options.transport_hints = ros::TransportHints().tcpNoDelay();
+  subscribers_.push_back(nh_.subscribe(imu_options));
+  for (std::size_t i = 0; i < rig_.modules.size(); ++i) {
+    const ModuleCalib& m = rig_.modules[i];
+    const int module = static_cast<int>(i);
+    const auto subscribe = [&](const std::string& topic, ImageRole role) {
+      subscribers_.push_back(nh_.subscribe<sensor_msgs::Image>(
+          topic, 50,
+          [this, module, role](const sensor_msgs::ImageConstPtr& msg) {
+            OnImage(module, role, msg);
+          },
+          ros::VoidPtr(), ros::TransportHints().tcpNoDelay()));
+    };
+    subscribe(m.image_topic, ImageRole::kImage);
+    if (m.type == ModuleType::kStereo) subscribe(m.image_topic_right, ImageRole::kRight);
+    if (m.type == ModuleType::kRgbd) subscribe(m.depth_topic, ImageRole::kDepth);
+    ROS_INFO_STREAM("vinsm_node: module " << m.id << " (" << ToString(m.type) << ") on "
+                                          << m.image_topic << " " << m.image_topic_right
+                                          << m.depth_topic);
+  }
+  ROS_INFO_STREAM("vinsm_node: IMU on " << rig_.imu.topic);
+  last_imu_wall_ = std::chrono::steady_clock::now();
+  processing_ = std::thread([this] { ProcessLoop(); });
+  imu_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &imu_queue_);
+  image_spinner_ = std::make_unique<ros::AsyncSpinner>(1);
+  imu_spinner_->start();
+  image_spinner_->start();
+}
+
+// ---- callbacks ----------------------------------------------------------------------------------
+
+void VinsmNode::OnImu(const sensor_msgs::ImuConstPtr& msg) {
+  ImuSample s;
+  s.t_ns = FromRos(msg->header.stamp);
+  s.gyro = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
+  s.accel = {msg->linear_acceleration.x, msg->linear_acceleration.y, msg->linear_acceleration.z};
+  if (!s.gyro.allFinite() || !s.accel.allFinite()) {
+    std::lock_guard<std::mutex> lock(input_mutex_);
+    input_.diagnostics().Warn("non_finite", fmt::format("{}: IMU message at {:.9f} s has NaN/inf "
+                                                        "values, skipped",
+                                                        rig_.imu.topic, NsToSec(s.t_ns)));
+    return;
+  }
+  bool restart = false;
+  {
+    std::lock_guard<std::mutex> lock(input_mutex_);
+    const std::int64_t newest = input_.newest_imu_ns();
+    if (newest != std::numeric_limits<std::int64_t>::min() && s.t_ns < newest - kRestartJumpNs) {
+      input_.Reset();
+      reset_requested_ = true;
+      restart = true;
+    }
+    input_.AddImu(s);
+    last_imu_wall_ = std::chrono::steady_clock::now();
+  }
+  input_cv_.notify_one();
+  if (restart) {
+    ROS_WARN("vinsm_node: IMU time jumped back by more than 1 s: restarting the estimator");
+    recent_imu_.clear();
+    propagating_ = false;
+  }
+  if (!recent_imu_.empty() && s.t_ns <= recent_imu_.back().t_ns) return;
+  recent_imu_.push_back(s);
+  if (recent_imu_.size() > kRecentImuSamples) recent_imu_.pop_front();
+  PublishImuRate(s);
+}
+
+void VinsmNode::PublishImuRate(const ImuSample& sample) {
+  backend::FrameEstimate estimate;
+  bool fresh = false;
+  {
+    std::lock_guard<std::mutex> lock(estimate_mutex_);
+    if (slot_.generation != used_generation_) {
+      used_generation_ = slot_.generation;
+      propagating_ = false;
+    }
+    if (slot_.seq != used_seq_) {
+      used_seq_ = slot_.seq;
+      estimate = slot_.estimate;
+      fresh = true;
+    }
+  }
+  // The estimate is older than this sample: replay the samples since (including this one).
+  if (fresh && propagator_.Rebase(estimate.state, estimate.t_ns, recent_imu_)) propagating_ = true;
+  if (!propagating_) return;
+  const ImuState& s = propagator_.Propagate(sample);  // no-op when the re-basing reached it
+  imu_odometry_pub_.publish(Odometry(s, sample.gyro - s.bg, ToRos(sample.t_ns), params_));
+}
+
+void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg) {
+  const ModuleCalib& m = rig_.modules[static_cast<std::size_t>(module)];
+  const ImageTarget target = role == ImageRole::kDepth ? ImageTarget::kDepth : ImageTarget::kGrey;
+  ImageDecodeResult r =
+      DecodeImage(msg->encoding, msg->width, msg->height, msg->step, msg->is_bigendian != 0,
+                  msg->data.data(), msg->data.size(), target);
+  const std::int64_t t_ns = FromRos(msg->header.stamp);
+  const CameraIntrinsics& intr = role == ImageRole::kRight ? *m.cam1 : m.cam0;
+  std::lock_guard<std::mutex> lock(input_mutex_);
+  if (!r.ok()) {
+    input_.diagnostics().Warn(
+        DecodeErrorKind(r.error),
+        fmt::format("module {}: image at {:.9f} s: {}", m.id, NsToSec(t_ns), r.message));
+    return;
+  }
+  if (r.image.cols != intr.width || r.image.rows != intr.height) {
+    input_.diagnostics().Warn(
+        "wrong_image_size",
+        fmt::format("module {}: image at {:.9f} s is {}x{}, expected {}x{}, "
+                    "skipped",
+                    m.id, NsToSec(t_ns), r.image.cols, r.image.rows, intr.width, intr.height));
+    return;
+  }
+  input_.AddImage(module, role, t_ns, r.image);
+}
+
+// ---- processing thread --------------------------------------------------------------------------
+
+void VinsmNode::ResetPipeline() {
+  frontend_ = std::make_unique<SequentialFrontend>(rig_, config_);
+  estimator_ = std::make_unique<backend::Estimator>(rig_, config_);
+  estimator_->SetOutputCallback([this](const backend::FrameEstimate& e) { OnEstimate(e); });
+  points_.clear();
+  path_.poses.clear();
+  last_path_publish_ = ros::Time();
+  std::lock_guard<std::mutex> lock(estimate_mutex_);
+  ++slot_.generation;
+}
+
+void VinsmNode::ProcessLoop() {
+  while (true) {
+    batch_.clear();
+    {
+      std::unique_lock<std::mutex> lock(input_mutex_);
+      input_cv_.wait_for(lock, std::chrono::milliseconds(50));
+      if (stop_) break;
+      if (reset_requested_) {
+        reset_requested_ = false;
+        lock.unlock();
+        estimator_->Finish();
+        ResetPipeline();
+        continue;
+      }
+      const bool idle = std::chrono::steady_clock::now() - last_imu_wall_ >
+                        std::chrono::duration<double>(params_.idle_flush_s);
+      input_.Release(idle, &batch_);
+      LogDiagnostics();
+    }
+    for (Measurement& m : batch_) Process(m);
+  }
+}
+
+void VinsmNode::LogDiagnostics() {
+  const auto& messages = input_.diagnostics().Messages();
+  for (; diagnostics_logged_ < messages.size(); ++diagnostics_logged_) {
+    ROS_WARN_STREAM("vinsm_node: " << messages[diagnostics_logged_]);
+  }
+}
+
+void VinsmNode::Process(Measurement& m) {
+  if (const auto* imu = std::get_if<ImuSample>(&m)) {
+    estimator_->AddImu(*imu);
+    return;
+  }
+  ProcessFrame(std::get<CameraFrame>(m));
+}
+
+void VinsmNode::ProcessFrame(CameraFrame& frame) {
+  const TrackedFrame tf = frontend_->Process(frame);
+  KeepPoints(tf);
+  estimator_->AddFrame(tf.measurement, tf.decision);
+  const auto [oldest, newest] = estimator_->WindowSpan();
+  frontend_->coordinator().SetWindowSpan(oldest, newest);
+  if (module_pubs_[static_cast<std::size_t>(frame.module)].tracks.getNumSubscribers() > 0) {
+    PublishTracks(frame, tf);
+  }
+}
+
+// The features of a frame with metric depth (RGB-D depth, or stereo triangulation with the
+// current extrinsics), in its camera frame, until the frame's estimate places them in the world.
+void VinsmNode::KeepPoints(const TrackedFrame& tf) {
+  const FrameMeasurement& fm = tf.measurement;
+  if (fm.with_depth == 0 && fm.stereo_matched == 0) return;
+  FramePoints fp;
+  fp.module = fm.module;
+  fp.stamp_ns = fm.t_ns;
+  const ModuleCalib calib = estimator_->Calibration(fm.module);
+  std::optional<Pose3> T_left_right;
+  if (calib.T_imu_cam1) T_left_right = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
+  for (const FeatureObservation& f : fm.features) {
+    if (f.depth > 0.0) {
+      fp.p_c.push_back(Eigen::Vector3d(f.xy.x(), f.xy.y(), 1.0) * f.depth);
+    } else if (f.has_right && T_left_right) {
+      if (auto p = backend::TriangulateStereo(*T_left_right, f.xy, f.xy_right, 0.1)) {
+        fp.p_c.push_back(*p);
+      }
+    }
+  }
+  points_.push_back(std::move(fp));
+  if (points_.size() > kKeptFramePoints) points_.pop_front();
+}
+
+// Tracks coloured by length, blue (new) to red (>= 20 frames), with the budget and decision in
+// the corner, as `vinsm track --viz` draws them.
+void VinsmNode::PublishTracks(const CameraFrame& frame, const TrackedFrame& tf) {
+  cv::Mat vis;
+  cv::cvtColor(frame.image, vis, cv::COLOR_GRAY2BGR);
+  for (const FeatureObservation& f : tf.measurement.features) {
+    const double a = std::min(1.0, (f.track_length - 1) / 19.0);
+    const cv::Scalar colour(255 * (1.0 - a), 0, 255 * a);
+    cv::circle(vis, cv::Point2d(f.uv.x(), f.uv.y()), 2, colour, cv::FILLED, cv::LINE_AA);
+  }
+  const ModuleCalib& m = rig_.modules[static_cast<std::size_t>(frame.module)];
+  const std::string text = fmt::format("{} fn={} tracked={} {}", m.id, tf.measurement.budget,
+                                       tf.measurement.tracked, ToString(tf.decision.action));
+  cv::putText(vis, text, cv::Point(5, 15), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 0), 1,
+              cv::LINE_AA);
+  sensor_msgs::Image msg;
+  msg.header.stamp = ToRos(frame.t_ns);
+  msg.header.frame_id = CameraFrameId(m, 0);
+  msg.height = static_cast<std::uint32_t>(vis.rows);
+  msg.width = static_cast<std::uint32_t>(vis.cols);
+  msg.encoding = "bgr8";
+  msg.is_bigendian = 0;
+  msg.step = static_cast<std::uint32_t>(vis.cols * 3);
+  msg.data.resize(static_cast<std::size_t>(msg.step) * msg.height);
+  for (int r = 0; r < vis.rows; ++r) {
+    std::copy(vis.ptr<std::uint8_t>(r), vis.ptr<std::uint8_t>(r) + msg.step,
+              msg.data.begin() + static_cast<std::ptrdiff_t>(r) * msg.step);
+  }
+  module_pubs_[static_cast<std::size_t>(frame.module)].tracks.publish(msg);
+}
+
+void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
+  {
+    std::lock_guard<std::mutex> lock(estimate_mutex_);
+    ++slot_.seq;
+    slot_.estimate = e;
+  }
+  const ros::Time stamp = ToRos(e.t_ns);
+  const Pose3 T_w_b(e.state.q, e.state.p);
+  // Angular velocity is not part of the window state: the IMU-rate topic carries it.
+  odometry_pub_.publish(Odometry(e.state, Eigen::Vector3d::Zero(), stamp, params_));
+
+  geometry_msgs::PoseStamped pose;
+  pose.header.stamp = stamp;
+  pose.header.frame_id = params_.world_frame;
+  SetPose(T_w_b, &pose.pose);
+  path_.poses.push_back(pose);
+  if (path_pub_.getNumSubscribers() > 0 &&
+      (stamp - last_path_publish_).toSec() >= params_.path_period_s) {
+    path_.header.stamp = stamp;
+    path_pub_.publish(path_);
+    last_path_publish_ = stamp;
+  }
+
+  const ModuleCalib& rig_module = rig_.modules[static_cast<std::size_t>(e.module)];
+  const ModuleCalib calib = estimator_->Calibration(e.module);
+  std::vector<geometry_msgs::TransformStamped> transforms;
+  transforms.push_back(Transform(T_w_b, stamp, params_.world_frame, params_.body_frame));
+  transforms.push_back(
+      Transform(calib.T_imu_cam, stamp, params_.body_frame, CameraFrameId(rig_module, 0)));
+  if (calib.T_imu_cam1) {
+    transforms.push_back(
+        Transform(*calib.T_imu_cam1, stamp, params_.body_frame, CameraFrameId(rig_module, 1)));
+  }
+  tf_.sendTransform(transforms);
+
+  const ModulePubs& pubs = module_pubs_[static_cast<std::size_t>(e.module)];
+  geometry_msgs::PoseStamped camera = pose;
+  SetPose(T_w_b * calib.T_imu_cam, &camera.pose);
+  pubs.pose.publish(camera);
+  geometry_msgs::PoseStamped extrinsic;
+  extrinsic.header.stamp = stamp;
+  extrinsic.header.frame_id = params_.body_frame;
+  SetPose(calib.T_imu_cam, &extrinsic.pose);
+  pubs.extrinsic.publish(extrinsic);
+
+  const auto it = std::find_if(points_.begin(), points_.end(), [&](const FramePoints& fp) {
+    return fp.module == e.module && fp.stamp_ns == e.stamp_ns;
+  });
+  if (it == points_.end()) return;
+  if (cloud_pub_.getNumSubscribers() > 0) {
+    const Pose3 T_w_c = T_w_b * calib.T_imu_cam;
+    sensor_msgs::PointCloud2 cloud;
+    cloud.header.stamp = stamp;
+    cloud.header.frame_id = params_.world_frame;
+    sensor_msgs::PointCloud2Modifier modifier(cloud);
+    modifier.setPointCloud2FieldsByString(1, "xyz");
+    modifier.resize(it->p_c.size());
+    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+    for (const Eigen::Vector3d& p_c : it->p_c) {
+      const Eigen::Vector3d p_w = T_w_c * p_c;
+      *x = static_cast<float>(p_w.x());
+      *y = static_cast<float>(p_w.y());
+      *z = static_cast<float>(p_w.z());
+      ++x;
+      ++y;
+      ++z;
+    }
+    cloud_pub_.publish(cloud);
+  }
+  points_.erase(points_.begin(), it + 1);
+}
+
+}  // namespace vinsm::ros_node

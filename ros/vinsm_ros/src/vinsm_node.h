@@ -1,0 +1,145 @@
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <nav_msgs/Path.h>
+#include <ros/callback_queue.h>
+#include <ros/ros.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/Imu.h>
+#include <tf2_ros/transform_broadcaster.h>
+
+#include "live_input.h"
+#include "vinsm/backend/estimator.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/imu/imu_propagator.h"
+#include "vinsm/pipeline/frontend_stage.h"
+
+namespace vinsm::ros_node {
+
+/// Parameters of vinsm_node (private namespace, docs/ROS.md).
+struct NodeParams {
+  std::string rig_path;     ///< ~rig (required)
+  std::string config_path;  ///< ~config (optional: defaults of estimator.yaml)
+  std::string world_frame = "world";
+  std::string body_frame = "imu";
+  LiveInputOptions input;
+  /// With no IMU message for this long (wall clock), everything buffered is processed: the end
+  /// of a bag is not held back by the reorder delay.
+  double idle_flush_s = 0.5;
+  double path_period_s = 0.1;  ///< ~path is republished at most this often (it grows)
+};
+
+/// Reads NodeParams from the private node handle. Throws vinsm::Error without ~rig.
+NodeParams ReadNodeParams(const ros::NodeHandle& pnh);
+
+/// The live estimator: ROS callbacks feed a LiveInput (mutex held for the push only); one
+/// processing thread runs front ends + coordinator + back end in stamp order (the sequential
+/// pipeline of RunVio); the IMU callback, on its own callback queue and spinner, publishes
+/// IMU-rate odometry from an ImuPropagator re-based on each new estimate, which it copies
+/// under a short mutex (it never waits for a solve).
+class VinsmNode {
+ public:
+  /// Loads the rig and estimator configuration and advertises the outputs. Throws vinsm::Error.
+  VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh, const NodeParams& params);
+  ~VinsmNode();
+  VinsmNode(const VinsmNode&) = delete;
+  VinsmNode& operator=(const VinsmNode&) = delete;
+
+  /// Subscribes and starts the spinners and the processing thread.
+  void Start();
+
+ private:
+  struct ModulePubs {
+    ros::Publisher pose;       ///< ~camera/<id>/pose: T_w_cam0
+    ros::Publisher extrinsic;  ///< ~camera/<id>/extrinsic: T_imu_cam0 as estimated
+    ros::Publisher tracks;     ///< ~camera/<id>/tracks: feature-track image
+  };
+  /// Camera-frame points of one frame's features with metric depth, kept until its estimate.
+  struct FramePoints {
+    int module = -1;
+    std::int64_t stamp_ns = 0;
+    std::vector<Eigen::Vector3d> p_c;
+  };
+  /// The newest estimate, handed from the processing thread to the IMU callback.
+  struct EstimateSlot {
+    std::uint64_t seq = 0;         ///< estimates so far
+    std::uint64_t generation = 0;  ///< bumped on reset: stop propagating the old estimate
+    backend::FrameEstimate estimate;
+  };
+
+  void OnImu(const sensor_msgs::ImuConstPtr& msg);
+  void OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg);
+  void PublishImuRate(const ImuSample& sample);
+
+  void ProcessLoop();
+  void ResetPipeline();
+  void Process(Measurement& m);
+  void ProcessFrame(CameraFrame& frame);
+  void OnEstimate(const backend::FrameEstimate& e);
+  void PublishTracks(const CameraFrame& frame, const TrackedFrame& tf);
+  void KeepPoints(const TrackedFrame& tf);
+  void LogDiagnostics();
+
+  ros::NodeHandle nh_;
+  ros::NodeHandle pnh_;
+  NodeParams params_;
+  RigConfig rig_;
+  EstimatorConfig config_;
+
+  // Subscriptions: images on the global callback queue, the IMU on its own.
+  ros::CallbackQueue imu_queue_;
+  std::unique_ptr<ros::AsyncSpinner> imu_spinner_;
+  std::unique_ptr<ros::AsyncSpinner> image_spinner_;
+  std::vector<ros::Subscriber> subscribers_;
+
+  ros::Publisher odometry_pub_;
+  ros::Publisher imu_odometry_pub_;
+  ros::Publisher path_pub_;
+  ros::Publisher cloud_pub_;
+  std::vector<ModulePubs> module_pubs_;
+  tf2_ros::TransformBroadcaster tf_;
+
+  // Input, shared by the callbacks and the processing thread.
+  std::mutex input_mutex_;
+  std::condition_variable input_cv_;
+  LiveInput input_;
+  std::size_t diagnostics_logged_ = 0;
+  bool stop_ = false;
+  bool reset_requested_ = false;
+  std::chrono::steady_clock::time_point last_imu_wall_;
+
+  // Processing thread only.
+  std::unique_ptr<SequentialFrontend> frontend_;
+  std::unique_ptr<backend::Estimator> estimator_;
+  std::deque<FramePoints> points_;
+  nav_msgs::Path path_;
+  ros::Time last_path_publish_;
+  std::vector<Measurement> batch_;
+  std::thread processing_;
+
+  // Estimate hand-over.
+  std::mutex estimate_mutex_;
+  EstimateSlot slot_;
+
+  // IMU callback only.
+  std::deque<ImuSample> recent_imu_;
+  ImuPropagator propagator_;
+  std::uint64_t used_seq_ = 0;
+  std::uint64_t used_generation_ = 0;
+  bool propagating_ = false;
+};
+
+}  // namespace vinsm::ros_node

@@ -1,0 +1,217 @@
+// Real-time playback through the concurrent pipeline (docs/REALTIME.md): every frame and IMU
+// sample accounted for, one IMU-rate output per sample once an estimate exists, the IMU-rate
+// path answering while the back end solves, accuracy close to the sequential run. Label `tsan`.
+#include <cstdint>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "test_data.h"
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/core/error.h"
+#include "vinsm/core/time.h"
+#include "vinsm/eval/evaluate.h"
+#include "vinsm/io/asl.h"
+#include "vinsm/io/trajectory.h"
+#include "vinsm/pipeline/bounded_queue.h"
+#include "vinsm/pipeline/realtime_runner.h"
+#include "vinsm/pipeline/vio_runner.h"
+#include "vinsm/sim/scenario.h"
+#include "vinsm/sim/simulator.h"
+
+namespace vinsm {
+namespace {
+
+// The first 12 s of ci_flight: rest (initialization), take-off and the first turns. Played at
+// sensor rate, the run takes as long.
+constexpr double kDurationS = 12.0;
+
+double PosYawAte(const Trajectory& ref, const Trajectory& est) {
+  EvalOptions options;
+  options.alignment = AlignmentType::kPosYaw;
+  return EvaluateTrajectories(ref, est, options).ape.stats.rmse;
+}
+
+int CountRows(const std::string& csv) {
+  std::ifstream in(csv);
+  std::string line;
+  int rows = 0;
+  while (std::getline(in, line)) rows += !line.empty() && line[0] != '#';
+  return rows;
+}
+
+TEST(BoundedQueue, DropOldestHandsBackWhatItDropped) {
+  BoundedQueue<int> q(2);
+  std::optional<int> evicted;
+  EXPECT_TRUE(q.PushOrDropOldest(1, &evicted));
+  EXPECT_FALSE(evicted);
+  EXPECT_TRUE(q.PushOrDropOldest(2, &evicted));
+  EXPECT_TRUE(q.PushOrDropOldest(3, &evicted));
+  ASSERT_TRUE(evicted);
+  EXPECT_EQ(*evicted, 1);
+  EXPECT_EQ(q.Dropped(), 1u);
+  EXPECT_EQ(*q.Pop(), 2);
+  q.Shutdown();
+  EXPECT_FALSE(q.PushOrDropOldest(4, &evicted));
+  EXPECT_EQ(*q.Pop(), 3);  // drained after shutdown
+  EXPECT_FALSE(q.Pop());
+}
+
+TEST(BoundedQueue, ShutdownWakesABlockedConsumer) {
+  BoundedQueue<int> q(1);
+  std::optional<int> got = 0;
+  std::thread consumer([&] { got = q.Pop(); });
+  q.Shutdown();
+  consumer.join();
+  EXPECT_FALSE(got);
+}
+
+class Realtime : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    Dir() = testing::MakeTempDir("realtime");
+    sim::SimOptions options;
+    options.out_dir = Dir();
+    options.overwrite = true;
+    options.duration_s = kDurationS;
+    sim::RunSimulation(sim::LoadScenario("ci_flight"), options);
+  }
+  static std::string& Dir() {
+    static std::string dir;
+    return dir;
+  }
+};
+
+TEST_F(Realtime, EveryMeasurementAccountedForAndAccuracyCloseToSequential) {
+  const std::string dir = Dir();
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  Diagnostics diag;
+  const Trajectory gt = ReadTrajectory(dir + "/mav0/state_groundtruth_estimate0/data.csv",
+                                       TrajectoryFormat::kEuroc, &diag);
+  const std::vector<ImuSample> imu = ReadAslImu(dir + "/mav0/imu0/data.csv", &diag);
+
+  auto sequential_source = OpenAslDataset(dir, rig);
+  const RunResult sequential = RunVio(sequential_source.get(), rig, config);
+  ASSERT_GT(sequential.trajectory.size(), 50u);
+
+  auto source = OpenAslDataset(dir, rig);
+  const std::thread::id caller = std::this_thread::get_id();
+  std::size_t imu_callbacks = 0;
+  bool callbacks_off_caller = true;
+  RealtimeOptions realtime;
+  realtime.imu_output = [&](std::int64_t, const ImuState&) {
+    ++imu_callbacks;  // propagation thread only; read after the run
+    callbacks_off_caller = callbacks_off_caller && std::this_thread::get_id() != caller;
+  };
+  const RealtimeRunResult out = RunVioRealtime(source.get(), rig, config, {}, realtime);
+  const RunResult& r = out.run;
+  const RealtimeStats& rt = out.realtime;
+  EXPECT_GE(r.wall_s, 0.9 * kDurationS) << "played faster than sensor rate";
+
+  // No frame lost without being counted, per camera.
+  ASSERT_EQ(rt.modules.size(), rig.modules.size());
+  for (std::size_t m = 0; m < rig.modules.size(); ++m) {
+    const ModuleRealtimeStats& o = rt.modules[m];
+    const ModuleRunStats& s = r.modules[m];
+    SCOPED_TRACE(rig.modules[m].id);
+    EXPECT_EQ(o.frames_released, CountRows(dir + "/mav0/" + rig.modules[m].folder + "/data.csv"));
+    EXPECT_EQ(o.frames_released, s.frames_received + o.dropped_overload_frontend);
+    EXPECT_EQ(s.frames_received, s.frames_forwarded + s.frames_dropped);
+    EXPECT_EQ(s.frames_forwarded, o.frames_to_backend + o.dropped_overload_backend);
+    EXPECT_GT(o.frames_to_backend, 0);
+    std::cout << rig.modules[m].id << ": " << o.frames_released << " released, "
+              << o.dropped_overload_frontend << " + " << o.dropped_overload_backend
+              << " dropped for overload (front end + back end)\n";
+  }
+  ASSERT_GE(r.backend.initializations, 1);
+  ASSERT_GT(r.states.size(), 20u);
+
+  // One IMU-rate output per IMU sample from the first one after an estimate was available:
+  // the outputs are exactly the tail of the IMU stream, no sample skipped or repeated.
+  ASSERT_EQ(rt.imu_samples, imu.size());
+  ASSERT_EQ(r.imu_rate.size() + rt.imu_without_estimate, imu.size());
+  ASSERT_GT(r.imu_rate.size(), imu.size() / 2);
+  for (std::size_t k = 0; k < r.imu_rate.size(); ++k) {
+    ASSERT_EQ(SecToNs(r.imu_rate[k].t), imu[rt.imu_without_estimate + k].t_ns) << "row " << k;
+  }
+  // The first output follows the first estimate by the pipeline latency, not by seconds.
+  EXPECT_LT(r.imu_rate.front().t - NsToSec(r.states.front().t_ns), 0.5);
+  EXPECT_EQ(imu_callbacks, r.imu_rate.size());
+  EXPECT_TRUE(callbacks_off_caller);
+
+  // The IMU-rate path does not wait for the optimizer: samples released during a solve are
+  // answered before that solve ends. (A path that took a lock held during solves would answer
+  // none of them; the fraction leaves room for a loaded machine.)
+  EXPECT_EQ(rt.imu_latency.count, r.imu_rate.size());
+  ASSERT_GT(rt.imu_latency_during_solve.count, 20u);
+  EXPECT_GT(static_cast<double>(rt.imu_output_before_solve_end),
+            0.5 * static_cast<double>(rt.imu_latency_during_solve.count));
+
+  // Accuracy: frames dropped for overload and the wall-clock solver budget make the real-time
+  // estimate differ from the sequential one; on this short cut both are centimetre-level, so
+  // the bound is 3x the sequential ATE with a 5 cm floor (CI machines are loaded: more drops).
+  const double ate_sequential = PosYawAte(gt, sequential.trajectory);
+  const double ate = PosYawAte(gt, r.trajectory);
+  const double ate_imu_rate = PosYawAte(gt, r.imu_rate);
+  EXPECT_LT(ate, std::max(3.0 * ate_sequential, 0.05));
+  EXPECT_LT(ate_imu_rate, std::max(3.0 * ate_sequential, 0.05));
+
+  // Latency is reported, not asserted: shared CI machines are loaded and the 1 ms target
+  // (docs/REALTIME.md) is a property of the machine as much as of the code.
+  std::cout << "ATE sequential " << ate_sequential << " m, real time " << ate << " m, IMU rate "
+            << ate_imu_rate << " m\n"
+            << "IMU-rate latency p50 " << rt.imu_latency.p50_ms << " ms, p99 "
+            << rt.imu_latency.p99_ms << " ms, max " << rt.imu_latency.max_ms << " ms ("
+            << rt.imu_latency.count << " samples); during solves p50 "
+            << rt.imu_latency_during_solve.p50_ms << " ms, p99 "
+            << rt.imu_latency_during_solve.p99_ms << " ms, max "
+            << rt.imu_latency_during_solve.max_ms << " ms (" << rt.imu_latency_during_solve.count
+            << " samples, " << rt.imu_output_before_solve_end
+            << " answered before the solve ended)\n"
+            << "back end busy " << rt.backend_busy_s << " s in " << rt.backend_calls
+            << " calls, player at most " << rt.max_release_late_ms << " ms late, "
+            << (rt.imu_thread_priority_granted ? "SCHED_FIFO" : "normal scheduling") << "\n";
+  RecordProperty("imu_latency_p99_ms", std::to_string(rt.imu_latency.p99_ms));
+  RecordProperty("imu_latency_during_solve_p99_ms",
+                 std::to_string(rt.imu_latency_during_solve.p99_ms));
+}
+
+// A source that fails part-way: the error reaches the caller and every thread stops.
+class FailingSource : public MeasurementSource {
+ public:
+  std::optional<Measurement> Next() override {
+    if (++count_ > 50) throw Error("failing source: row " + std::to_string(count_));
+    ImuSample s;
+    s.t_ns = count_ * 5'000'000LL;
+    s.accel = -GravityW();
+    return Measurement(s);
+  }
+
+ private:
+  int count_ = 0;
+};
+
+TEST(RealtimeErrors, SourceErrorIsRethrownAfterAllThreadsStop) {
+  const RigConfig rig = LoadRigConfig(std::string(VINSM_SOURCE_DIR) + "/config/euroc/rig.yaml");
+  FailingSource source;
+  RealtimeOptions realtime;
+  realtime.speed = 10.0;
+  EXPECT_THROW(RunVioRealtime(&source, rig, EstimatorConfig{}, {}, realtime), Error);
+}
+
+TEST(RealtimeErrors, NonPositiveSpeedIsRejected) {
+  FailingSource source;
+  RealtimeOptions realtime;
+  realtime.speed = 0.0;
+  EXPECT_THROW(RunVioRealtime(&source, RigConfig{}, EstimatorConfig{}, {}, realtime), Error);
+}
+
+}  // namespace
+}  // namespace vinsm
