@@ -707,7 +707,9 @@ void Estimator::RetimeFrames() {
     state.q = (state.q * ExpSO3((sample.gyro - state.bg) * dt)).normalized();
     f.SetState(state);
     for (const auto& key : f.keys) {
-      for (Observation& o : features_.at(key).obs) {
+      const auto it = features_.find(key);  // keys of removed features (outliers) stay behind
+      if (it == features_.end()) continue;
+      for (Observation& o : it->second.obs) {
         if (o.frame == &f) o.dt_to_state -= dt;
       }
     }
