@@ -22,6 +22,89 @@ namespace {
 // their camera's t_d for IMU data, far less than this at any IMU rate.
 constexpr std::size_t kRecentImuSamples = 2000;
 
+// The selected modules of a run: the rig restricted to them and, per dataset module index, its
+// index in that rig (-1: skipped).
+struct Selection {
+  RigConfig rig;
+  std::vector<int> to_selected;
+};
+
+Selection Select(const RigConfig& rig, const RunOptions& options) {
+  std::vector<int> cameras = options.cameras;
+  if (cameras.empty()) {
+    for (std::size_t i = 0; i < rig.modules.size(); ++i) cameras.push_back(static_cast<int>(i));
+  }
+  Selection out{SelectModules(rig, cameras), std::vector<int>(rig.modules.size(), -1)};
+  for (std::size_t i = 0; i < cameras.size(); ++i)
+    out.to_selected[cameras[i]] = static_cast<int>(i);
+  return out;
+}
+
+// The back end of a sequential run and what it records into the RunResult: camera-rate states,
+// IMU-rate rows (each new estimate re-bases the propagator at its own time, using the samples
+// that arrived since, so later rows start from it), per-module counters and the final
+// calibration. Shared by the image and the tracks driver so both record identically.
+class SequentialBackend {
+ public:
+  SequentialBackend(const RigConfig& dataset_rig, const EstimatorConfig& config,
+                    const RunOptions& options, RunResult* result)
+      : options_(options),
+        result_(result),
+        estimator_(result->rig, config),
+        propagator_(GravityW(dataset_rig.imu.gravity_magnitude)) {
+    ValidateAgainstRig(config, static_cast<int>(result->rig.modules.size()));
+    for (const ModuleCalib& m : result->rig.modules) result->modules.push_back({m.id});
+    estimator_.SetOutputCallback([this](const backend::FrameEstimate& e) {
+      result_->trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
+      result_->states.push_back(e);
+      if (propagator_.Rebase(e.state, e.t_ns, recent_)) propagating_ = true;
+    });
+  }
+
+  void AddImu(const ImuSample& sample) {
+    recent_.push_back(sample);
+    if (recent_.size() > kRecentImuSamples) recent_.pop_front();
+    estimator_.AddImu(sample);
+    if (propagating_) {
+      // A no-op when a new estimate has just re-based the propagator through this sample.
+      const ImuState& s = propagator_.Propagate(sample);
+      result_->imu_rate.push_back({NsToSec(sample.t_ns), Pose3(s.q, s.p)});
+    }
+  }
+
+  void AddFrame(const FrameMeasurement& m, const FrameDecision& decision,
+                Coordinator* coordinator) {
+    ModuleRunStats& s = result_->modules[m.module];
+    ++s.frames_received;
+    s.features_sum += static_cast<double>(m.features.size());
+    if (decision.action == FrameAction::kDrop) {
+      ++s.frames_dropped;
+    } else {
+      ++s.frames_forwarded;
+    }
+    estimator_.AddFrame(m, decision);
+    const auto [oldest, newest] = estimator_.WindowSpan();
+    coordinator->SetWindowSpan(oldest, newest);
+    if (options_.after_frame) options_.after_frame(estimator_);
+  }
+
+  void Finish() {
+    estimator_.Finish();
+    result_->backend = estimator_.stats();
+    for (std::size_t i = 0; i < result_->rig.modules.size(); ++i) {
+      result_->calibration.push_back(estimator_.Calibration(static_cast<int>(i)));
+    }
+  }
+
+ private:
+  const RunOptions& options_;
+  RunResult* result_;
+  backend::Estimator estimator_;
+  std::deque<ImuSample> recent_;
+  ImuPropagator propagator_;
+  bool propagating_ = false;
+};
+
 }  // namespace
 
 RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras) {
@@ -43,42 +126,17 @@ RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras) {
 RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const EstimatorConfig& config,
                  const RunOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  std::vector<int> cameras = options.cameras;
-  if (cameras.empty()) {
-    for (std::size_t i = 0; i < rig.modules.size(); ++i) cameras.push_back(static_cast<int>(i));
-  }
+  Selection selection = Select(rig, options);
   RunResult result;
-  result.rig = SelectModules(rig, cameras);
-  ValidateAgainstRig(config, static_cast<int>(result.rig.modules.size()));
-  // Dataset module index -> index in the selected rig (-1: skipped).
-  std::vector<int> to_selected(rig.modules.size(), -1);
-  for (std::size_t i = 0; i < cameras.size(); ++i) to_selected[cameras[i]] = static_cast<int>(i);
+  result.rig = std::move(selection.rig);
+  const std::vector<int>& to_selected = selection.to_selected;
   if (config.sequential) cv::setNumThreads(1);
 
   SequentialFrontend frontend(result.rig, config);
-  backend::Estimator estimator(result.rig, config);
-  for (const ModuleCalib& m : result.rig.modules) result.modules.push_back({m.id});
-  // IMU-rate output: each new estimate re-bases the propagator at its own time, using the
-  // samples that arrived since (the frame waited for them), so later rows start from it.
-  std::deque<ImuSample> recent;
-  ImuPropagator propagator(GravityW(rig.imu.gravity_magnitude));
-  bool propagating = false;
-  estimator.SetOutputCallback([&](const backend::FrameEstimate& e) {
-    result.trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
-    result.states.push_back(e);
-    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
-  });
-
+  SequentialBackend backend(rig, config, options, &result);
   while (auto m = source->Next()) {
     if (const auto* imu = std::get_if<ImuSample>(&*m)) {
-      recent.push_back(*imu);
-      if (recent.size() > kRecentImuSamples) recent.pop_front();
-      estimator.AddImu(*imu);
-      if (propagating) {
-        // A no-op when a new estimate has just re-based the propagator through this sample.
-        const ImuState& s = propagator.Propagate(*imu);
-        result.imu_rate.push_back({NsToSec(imu->t_ns), Pose3(s.q, s.p)});
-      }
+      backend.AddImu(*imu);
       continue;
     }
     auto& frame = std::get<CameraFrame>(*m);
@@ -88,24 +146,9 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
     }
     frame.module = to_selected[frame.module];
     const TrackedFrame tf = frontend.Process(frame);
-    ModuleRunStats& s = result.modules[frame.module];
-    ++s.frames_received;
-    s.features_sum += static_cast<double>(tf.measurement.features.size());
-    if (tf.decision.action == FrameAction::kDrop) {
-      ++s.frames_dropped;
-    } else {
-      ++s.frames_forwarded;
-    }
-    estimator.AddFrame(tf.measurement, tf.decision);
-    const auto [oldest, newest] = estimator.WindowSpan();
-    frontend.coordinator().SetWindowSpan(oldest, newest);
-    if (options.after_frame) options.after_frame(estimator);
+    backend.AddFrame(tf.measurement, tf.decision, &frontend.coordinator());
   }
-  estimator.Finish();
-  result.backend = estimator.stats();
-  for (std::size_t i = 0; i < result.rig.modules.size(); ++i) {
-    result.calibration.push_back(estimator.Calibration(static_cast<int>(i)));
-  }
+  backend.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
@@ -114,45 +157,22 @@ RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurem
                          const RigConfig& rig, const EstimatorConfig& config,
                          const RunOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  std::vector<int> cameras = options.cameras;
-  if (cameras.empty()) {
-    for (std::size_t i = 0; i < rig.modules.size(); ++i) cameras.push_back(static_cast<int>(i));
-  }
+  Selection selection = Select(rig, options);
   RunResult result;
-  result.rig = SelectModules(rig, cameras);
-  ValidateAgainstRig(config, static_cast<int>(result.rig.modules.size()));
-  std::vector<int> to_selected(rig.modules.size(), -1);
-  for (std::size_t i = 0; i < cameras.size(); ++i) to_selected[cameras[i]] = static_cast<int>(i);
+  result.rig = std::move(selection.rig);
+  const std::vector<int>& to_selected = selection.to_selected;
   // The back end's initialization uses OpenCV too: one thread, as in RunVio.
   if (config.sequential) cv::setNumThreads(1);
 
   std::vector<double> t_d;
   for (const ModuleCalib& m : result.rig.modules) t_d.push_back(m.t_d);
   Coordinator coordinator(config.coordinator, t_d);
-  backend::Estimator estimator(result.rig, config);
-  for (const ModuleCalib& m : result.rig.modules) result.modules.push_back({m.id});
-  std::deque<ImuSample> recent;
-  ImuPropagator propagator(GravityW(rig.imu.gravity_magnitude));
-  bool propagating = false;
-  estimator.SetOutputCallback([&](const backend::FrameEstimate& e) {
-    result.trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
-    result.states.push_back(e);
-    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
-  });
-
+  SequentialBackend backend(rig, config, options, &result);
   std::optional<Measurement> pending = imu->Next();
   // Feeds the IMU samples stamped up to `t_ns` (all of them for the maximum).
   const auto feed_imu = [&](std::int64_t t_ns) {
     for (; pending && MeasurementTime(*pending) <= t_ns; pending = imu->Next()) {
-      const auto* sample = std::get_if<ImuSample>(&*pending);
-      if (!sample) continue;
-      recent.push_back(*sample);
-      if (recent.size() > kRecentImuSamples) recent.pop_front();
-      estimator.AddImu(*sample);
-      if (propagating) {
-        const ImuState& s = propagator.Propagate(*sample);
-        result.imu_rate.push_back({NsToSec(sample->t_ns), Pose3(s.q, s.p)});
-      }
+      if (const auto* sample = std::get_if<ImuSample>(&*pending)) backend.AddImu(*sample);
     }
   };
   FrameMeasurement m;  // reused: copy-assignment keeps the feature buffer
@@ -164,25 +184,10 @@ RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurem
     m.module = to_selected[in.module];
     m.budget = coordinator.Budget(m.module);
     const FrameDecision decision = coordinator.OnFrame(m);
-    ModuleRunStats& s = result.modules[m.module];
-    ++s.frames_received;
-    s.features_sum += static_cast<double>(m.features.size());
-    if (decision.action == FrameAction::kDrop) {
-      ++s.frames_dropped;
-    } else {
-      ++s.frames_forwarded;
-    }
-    estimator.AddFrame(m, decision);
-    const auto [oldest, newest] = estimator.WindowSpan();
-    coordinator.SetWindowSpan(oldest, newest);
-    if (options.after_frame) options.after_frame(estimator);
+    backend.AddFrame(m, decision, &coordinator);
   }
   feed_imu(std::numeric_limits<std::int64_t>::max());
-  estimator.Finish();
-  result.backend = estimator.stats();
-  for (std::size_t i = 0; i < result.rig.modules.size(); ++i) {
-    result.calibration.push_back(estimator.Calibration(static_cast<int>(i)));
-  }
+  backend.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
