@@ -593,11 +593,15 @@ void Estimator::Solve() {
         }
       }
     }
-    if (problem.HasParameterBlock(in_arena.at(mod.td))) {
+    double* td = in_arena.at(mod.td);
+    if (problem.HasParameterBlock(td)) {
       if (td_free) {
         ++stats_.modules[i].solves_td_free;
+        const double bound = config_.backend.td_max_offset_s;
+        problem.SetParameterLowerBound(td, 0, mod.calib.t_d - bound);
+        problem.SetParameterUpperBound(td, 0, mod.calib.t_d + bound);
       } else {
-        problem.SetParameterBlockConstant(in_arena.at(mod.td));
+        problem.SetParameterBlockConstant(td);
       }
     }
   }

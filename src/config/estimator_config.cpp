@@ -82,6 +82,7 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"calib_min_long_tracks", &B::calib_min_long_tracks, ""},
       {"calib_min_track_length", &B::calib_min_track_length, "frames"},
       {"td_min_feature_speed_px_s", &B::td_min_feature_speed_px_s, "px/s"},
+      {"td_max_offset_s", &B::td_max_offset_s, "s"},
       {"depth_gate_m", &B::depth_gate_m, "m"},
       {"init_min_frames", &B::init_min_frames, "frames"},
       {"init_min_inliers", &B::init_min_inliers, ""},
@@ -244,6 +245,7 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.AtLeast("backend.calib_min_long_tracks", b.calib_min_long_tracks, 0);
   check.AtLeast("backend.calib_min_track_length", b.calib_min_track_length, 2);
   check.NonNegative("backend.td_min_feature_speed_px_s", b.td_min_feature_speed_px_s);
+  check.Positive("backend.td_max_offset_s", b.td_max_offset_s);
   check.Positive("backend.depth_gate_m", b.depth_gate_m);
   check.AtLeast("backend.init_min_frames", b.init_min_frames, 3);
   check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);

@@ -226,6 +226,57 @@ TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
             << PosYawAte(gt, after) << " m, resets " << result.backend.resets << "\n";
 }
 
+// Every camera covered for 3 s: the frames keep coming without features, the dead-reckoning
+// check resets the estimator, and the window re-initializes when the covers come off. The
+// re-initialized trajectory must continue in the old world frame: the alignment fitted to the
+// output before the reset must also fit the output after it (a new world frame would put the
+// second part metres away).
+TEST(VioEndToEnd, ResetWhileCamerasAreCoveredContinuesInTheSameWorldFrame) {
+  const std::string dir = testing::MakeTempDir("vio_all_cameras_covered");
+  sim::Scenario scenario = sim::LoadScenario("ci_flight");
+  constexpr double kCovered = 14.0;
+  constexpr double kUncovered = 17.0;
+  for (int m = 0; m < static_cast<int>(scenario.rig.modules.size()); ++m) {
+    scenario.faults.push_back({kCovered, m, sim::FaultKind::kCover});
+    scenario.faults.push_back({kUncovered, m, sim::FaultKind::kUncover});
+  }
+  std::stable_sort(scenario.faults.begin(), scenario.faults.end(),
+                   [](const sim::FaultEvent& a, const sim::FaultEvent& b) { return a.t < b.t; });
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim_options.duration_s = 24.0;
+  sim::RunSimulation(scenario, sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto source = OpenAslDataset(dir, rig);
+  const RunResult result = RunVio(source.get(), rig, config);
+  EXPECT_EQ(result.backend.resets, 1);
+  EXPECT_EQ(result.backend.initializations, 2);
+
+  const Trajectory gt = GroundTruthTrajectory(dir);
+  const double t0 = gt.front().t;
+  Trajectory before, after;
+  for (const StampedPose& p : result.trajectory) {
+    if (p.t < t0 + kCovered) before.push_back(p);
+    if (p.t > t0 + kUncovered + 1.0) after.push_back(p);
+  }
+  ASSERT_GT(before.size(), 100u);
+  ASSERT_GT(after.size(), 100u) << "no output after the covers came off";
+  EvalOptions options;
+  options.alignment = AlignmentType::kPosYaw;
+  const Sim3Transform before_alignment = EvaluateTrajectories(gt, before, options).alignment;
+  TransformTrajectory(before_alignment, &after);
+  options.alignment = AlignmentType::kNone;
+  const double after_in_old_frame = EvaluateTrajectories(gt, after, options).ape.stats.rmse;
+  EXPECT_LT(after_in_old_frame, 0.3);
+  const double ate = PosYawAte(gt, result.trajectory);
+  EXPECT_LT(ate, 0.15);
+  std::cout << "all cameras covered for 3 s: resets " << result.backend.resets << ", ATE " << ate
+            << " m; after the reset, in the alignment of the output before it: "
+            << after_in_old_frame << " m\n";
+}
+
 TEST(VioEndToEnd, RealEurocImagesAtRestInitializeAndHold) {
   VINSM_REQUIRE_SHARED_DATA(data);
   const std::string dir = data + "/euroc_micro";

@@ -65,6 +65,9 @@ struct BackendOptions {
   /// t_d is free only when the module's tracked features move at least this fast (median over
   /// its window frames, pixels/s): with a still image the time offset is unobservable.
   double td_min_feature_speed_px_s = 20.0;
+  /// While free, t_d stays within this of the rig's given t_d (seconds): with a wrong,
+  /// fixed extrinsic, t_d can absorb the error and run away (docs/BACKEND.md).
+  double td_max_offset_s = 0.03;
   double depth_gate_m = 0.3;           ///< depth factors disagreeing more than this are gated
   int init_min_frames = 8;             ///< frames of the initializing camera before alignment
   int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization
