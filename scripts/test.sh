@@ -10,7 +10,7 @@
 # Environment (defaults in brackets):
 #   VINSM_BUILD_DIR [build]  VINSM_ASAN_DIR [build-asan]  VINSM_FUZZ_DIR [build-fuzz]
 #   VINSM_TSAN_DIR [build-tsan]  VINSM_JOBS [nproc]
-#   VINSM_STAGES [release fuzz]  stages to run, in this order (all: release asan fuzz tsan)
+#   VINSM_STAGES [release fuzz tsan]  stages to run, in this order (all: release asan fuzz tsan)
 #   VINSM_ASAN_EXCLUDE [see below]  ctest -E regex of tests too long for the sanitizer stage
 #   VINSM_FUZZ_SECONDS [30]  run time of each fuzz target
 #   VINSM_TSAN_TARGETS [auto]  targets built for the tsan stage; auto: every vinsm_add_test()
@@ -23,9 +23,9 @@ asan_dir=${VINSM_ASAN_DIR:-build-asan}
 fuzz_dir=${VINSM_FUZZ_DIR:-build-fuzz}
 tsan_dir=${VINSM_TSAN_DIR:-build-tsan}
 jobs=${VINSM_JOBS:-$(nproc)}
-# asan and tsan are opt-in until their CI time is measured on a quiet machine (issue 9):
+# asan is opt-in until its CI time is measured on a quiet machine (issue 9):
 # VINSM_STAGES="release asan fuzz tsan" runs everything.
-stages=${VINSM_STAGES:-release fuzz}
+stages=${VINSM_STAGES:-release fuzz tsan}
 fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
 # The two longest end-to-end runs (the 45 s flight, 46 s in Release, and the CLI test that runs
 # a flight twice, 19 s) are left out: ASan at -O1 multiplies that several times. The shorter CI
@@ -130,7 +130,7 @@ if has_stage tsan; then
   if [[ -z ${tsan_targets// /} ]]; then
     note tsan "skipped: no test is labelled tsan"
   else
-    export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
+    export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp}
     phase tsan-configure cmake -S . -B "$tsan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
       -DVINSM_SANITIZE=thread -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF

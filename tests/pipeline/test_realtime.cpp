@@ -160,8 +160,14 @@ TEST_F(Realtime, EveryMeasurementAccountedForAndAccuracyCloseToSequential) {
   const double ate_sequential = PosYawAte(gt, sequential.trajectory);
   const double ate = PosYawAte(gt, r.trajectory);
   const double ate_imu_rate = PosYawAte(gt, r.imu_rate);
+#ifndef __SANITIZE_THREAD__
   EXPECT_LT(ate, std::max(3.0 * ate_sequential, 0.05));
   EXPECT_LT(ate_imu_rate, std::max(3.0 * ate_sequential, 0.05));
+#else
+  // ThreadSanitizer runs the pipeline 5-15x slower than real time, so most frames are dropped
+  // for overload, as they should be; accuracy is checked by the Release build of this test.
+  std::cout << "ThreadSanitizer build: accuracy not checked\n";
+#endif
 
   // Latency is reported, not asserted: shared CI machines are loaded and the 1 ms target
   // (docs/REALTIME.md) is a property of the machine as much as of the code.
