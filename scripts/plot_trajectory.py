@@ -64,10 +64,11 @@ def main(argv):
     fig, axes = plt.subplots(1, 3, figsize=(17, 5.2))
     top, height, error = axes
 
-    top.plot(ref_x, ref_y, "-", color="0.3", lw=1.2, label="reference")
+    # A wide light reference under a thin estimate: both stay visible where they coincide.
+    top.plot(ref_x, ref_y, "-", color="0.7", lw=3.5, label="reference")
     top.plot(est_x, est_y, "-", color="tab:blue", lw=1.0,
              label=f"estimate ({align} aligned)")
-    top.plot(ref[0][0], ref[0][1], "o", color="0.3", ms=5)
+    top.plot(ref[0][0], ref[0][1], "o", color="0.3", ms=5, label="start")
     top.set_aspect("equal", adjustable="datalim")
     top.set_xlabel("x [m]")
     top.set_ylabel("y [m]")
@@ -75,7 +76,7 @@ def main(argv):
     top.grid(True, alpha=0.3)
     top.legend(loc="best", fontsize=8)
 
-    height.plot(rel_t, ref_z, "-", color="0.3", lw=1.2, label="reference")
+    height.plot(rel_t, ref_z, "-", color="0.7", lw=3.5, label="reference")
     height.plot(rel_t, est_z, "-", color="tab:blue", lw=1.0, label="estimate")
     height.set_xlabel("t - t0 [s]")
     height.set_ylabel("z [m]")
@@ -91,7 +92,7 @@ def main(argv):
     if rpe_pairs.get("t"):
         rpe = result.get("rpe", {})
         error.plot([s - t0 for s in rpe_pairs["t"]], rpe_pairs["trans"], ".", color="tab:green",
-                   ms=3, label=f"RPE trans (delta {rpe.get('delta')} {rpe.get('unit')})")
+                   ms=4, label=f"RPE trans (delta {rpe.get('delta')} {rpe.get('unit')})")
     error.set_xlabel("t - t0 [s]")
     error.set_ylabel("error [m]")
     error.set_title("errors")

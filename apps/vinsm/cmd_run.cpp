@@ -1,11 +1,21 @@
 // `vinsm run`: the whole estimator on a dataset folder or bag; camera-rate odometry + summary.
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <mutex>
+#include <numeric>
 #include <sstream>
 
+#include <sys/ioctl.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <fmt/format.h>
+#include <spdlog/sinks/base_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "commands.h"
 #include "timing_summary.h"
@@ -13,6 +23,7 @@
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/memory.h"
+#include "vinsm/core/time.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/json_writer.h"
 #include "vinsm/io/tracks.h"
@@ -36,6 +47,7 @@ struct RunArgs {
   bool no_allocation = false;
   bool no_priority = false;
   bool quiet = false;
+  bool verbose = false;
   bool realtime = false;
   double realtime_speed = 1.0;
 };
@@ -61,6 +73,198 @@ std::vector<int> ParseCameras(const std::string& text, const RigConfig& rig) {
     out.push_back(index);
   }
   return out;
+}
+
+enum class Verbosity { kQuiet, kNormal, kVerbose };
+
+// Counts what the run reads from its source, for the progress display. In real time Next() runs
+// on the reader thread and the display on the back-end thread, hence the atomics.
+class CountingSource : public MeasurementSource {
+ public:
+  explicit CountingSource(MeasurementSource* inner) : inner_(inner) {}
+  std::optional<Measurement> Next() override {
+    std::optional<Measurement> m = inner_->Next();
+    if (m) {
+      const std::int64_t t_ns = MeasurementTime(*m);
+      if (items_.load(std::memory_order_relaxed) == 0) first_ns_.store(t_ns);
+      last_ns_.store(t_ns);
+      items_.fetch_add(1);
+    }
+    return m;
+  }
+  std::size_t SizeHint() const override { return inner_->SizeHint(); }
+  std::size_t items() const { return items_.load(); }
+  /// Data read so far (s): last minus first stamp.
+  double span_s() const { return items() ? NsToSec(last_ns_.load() - first_ns_.load()) : 0.0; }
+
+ private:
+  MeasurementSource* inner_;
+  std::atomic<std::size_t> items_{0};
+  std::atomic<std::int64_t> first_ns_{0};
+  std::atomic<std::int64_t> last_ns_{0};
+};
+
+// What `vinsm run` writes to stderr while it runs. On a terminal: one bar redrawn in place
+// (percent of the source's items, data seconds read and their rate, "at 1.5x" meaning 1.5 data
+// seconds per wall second, ETA); otherwise a plain line every 5 s of data. --verbose adds a
+// line per frame, --quiet silences all of it. Log messages go through Line() so that they never
+// land in the middle of the bar. Thread-safe: in real time frames are reported from the
+// front-end threads and progress from the back-end thread.
+class RunConsole {
+ public:
+  RunConsole(Verbosity verbosity, bool tty, const CountingSource* source, const RigConfig& rig)
+      : verbosity_(verbosity), tty_(tty), source_(source), rig_(rig) {}
+  RunConsole(const RunConsole&) = delete;
+  RunConsole& operator=(const RunConsole&) = delete;
+  // After an error the bar is cleared, so that the error line stands alone.
+  ~RunConsole() {
+    if (bar_shown_) std::cerr << "\r\x1b[K" << std::flush;
+  }
+
+  void Frame(const FrameRecord& f) {
+    if (verbosity_ != Verbosity::kVerbose) return;
+    Line(fmt::format("frame t = {:.6f} s  {:<8} budget {:4}  tracked {:4}  features {:4}  {}",
+                     NsToSec(f.t_ns), rig_.modules[f.module].id, f.budget, f.tracked, f.features,
+                     ToString(f.action)));
+  }
+
+  // After every frame the back end processed.
+  void Progress(const backend::Estimator& e) {
+    if (verbosity_ == Verbosity::kQuiet) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (tty_) {
+      const Clock::time_point now = Clock::now();
+      if (bar_shown_ && now - last_draw_ < std::chrono::milliseconds(100)) return;
+      last_draw_ = now;
+      status_ = e.initialized() ? fmt::format("tracking, {} features", e.active_features())
+                                : "initializing";
+      DrawBar();
+      return;
+    }
+    const double newest = e.WindowSpan().second;
+    if (first_t_ < 0.0 && newest > 0.0) first_t_ = newest;
+    if (newest - first_t_ < next_report_) return;
+    next_report_ += 5.0;
+    const double fraction = Fraction();
+    const auto& ms = e.stats().solver_ms;
+    std::cerr << fmt::format(
+        "t = {:7.2f} s  {:>4}  {:<13} window {:2} frames  {:4} features  last {:6.1f} ms\n",
+        newest - first_t_, fraction < 0.0 ? "" : fmt::format("{:.0f}%", 100.0 * fraction),
+        e.initialized() ? "tracking" : "initializing", e.Window().size(), e.active_features(),
+        ms.empty() ? 0.0 : ms.back());
+  }
+
+  // A whole line above the bar.
+  void Line(const std::string& text) {
+    if (verbosity_ == Verbosity::kQuiet) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (bar_shown_) std::cerr << "\r\x1b[K";
+    std::cerr << text << "\n";
+    if (bar_shown_) DrawBar();
+  }
+
+  // The bar at its final state, ended by a newline.
+  void Finish() {
+    if (verbosity_ == Verbosity::kQuiet || !tty_) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    DrawBar();
+    std::cerr << "\n" << std::flush;
+    bar_shown_ = false;
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+
+  // Items read / expected; -1 when the source cannot tell.
+  double Fraction() const {
+    const std::size_t total = source_->SizeHint();
+    if (total == 0) return -1.0;
+    return std::min(1.0, static_cast<double>(source_->items()) / static_cast<double>(total));
+  }
+
+  // Caller holds mutex_.
+  void DrawBar() {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    const double span = source_->span_s();
+    const double fraction = Fraction();
+    std::string line;
+    if (fraction >= 0.0) {
+      constexpr int kWidth = 20;
+      const int filled = static_cast<int>(fraction * kWidth);
+      line = fmt::format("[{}{}] {:3.0f}%  ", std::string(filled, '#'),
+                         std::string(kWidth - filled, '.'), 100.0 * fraction);
+    }
+    line += fmt::format("{:.1f} s at {:.2f}x", span, elapsed > 0.0 ? span / elapsed : 0.0);
+    if (fraction > 0.0) {
+      const auto eta = static_cast<long>(elapsed * (1.0 - fraction) / fraction + 0.5);
+      line += fmt::format("  ETA {}:{:02}", eta / 60, eta % 60);
+    }
+    line += "  " + status_;
+    winsize ws{};
+    if (ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 1 && line.size() >= ws.ws_col)
+      line.resize(ws.ws_col - 1);  // a wrapped line could not be redrawn in place
+    std::cerr << "\r" << line << "\x1b[K" << std::flush;
+    bar_shown_ = true;
+  }
+
+  const Verbosity verbosity_;
+  const bool tty_;
+  const CountingSource* source_;
+  const RigConfig& rig_;
+  const Clock::time_point start_ = Clock::now();
+  std::mutex mutex_;
+  bool bar_shown_ = false;
+  Clock::time_point last_draw_;
+  std::string status_ = "initializing";
+  double first_t_ = -1.0;
+  double next_report_ = 0.0;
+};
+
+// The library's spdlog messages (initialization, failures) as "level: message" lines through
+// the console while a run lasts.
+class ConsoleLogSink : public spdlog::sinks::base_sink<std::mutex> {
+ public:
+  explicit ConsoleLogSink(RunConsole* console) : console_(console) { set_pattern_("%l: %v"); }
+
+ protected:
+  void sink_it_(const spdlog::details::log_msg& msg) override {
+    spdlog::memory_buf_t text;
+    formatter_->format(msg, text);
+    std::string line = fmt::to_string(text);
+    while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+    console_->Line(line);
+  }
+  void flush_() override {}
+
+ private:
+  RunConsole* console_;
+};
+
+// Makes `logger` spdlog's default logger while in scope.
+class ScopedDefaultLogger {
+ public:
+  explicit ScopedDefaultLogger(std::shared_ptr<spdlog::logger> logger)
+      : previous_(spdlog::default_logger()) {
+    spdlog::set_default_logger(std::move(logger));
+  }
+  ~ScopedDefaultLogger() { spdlog::set_default_logger(previous_); }
+  ScopedDefaultLogger(const ScopedDefaultLogger&) = delete;
+  ScopedDefaultLogger& operator=(const ScopedDefaultLogger&) = delete;
+
+ private:
+  std::shared_ptr<spdlog::logger> previous_;
+};
+
+// One row per frame: the coordinator's allocation fn_i, the front end's result, the decision.
+void WriteFrames(const std::vector<FrameRecord>& frames, const RigConfig& rig,
+                 const std::string& path) {
+  std::ofstream out(path);
+  if (!out) throw Error(path + ": cannot write");
+  out << "# t_s,module,budget,tracked,features,decision\n";
+  for (const FrameRecord& f : frames) {
+    out << fmt::format("{:.9f},{},{},{},{},{}\n", NsToSec(f.t_ns), rig.modules[f.module].id,
+                       f.budget, f.tracked, f.features, ToString(f.action));
+  }
 }
 
 // Every output state with velocity and biases: "t, module, p, q_xyzw, v, ba, bg" (SI units).
@@ -112,6 +316,63 @@ void WriteLatency(const char* key, const LatencyStats& l, JsonWriter* json) {
   json->EndObject();
 }
 
+// {"mean", "p95", "max"} of per-event times in ms (zeros when there were none).
+void WriteTimes(const char* key, const std::vector<double>& ms, JsonWriter* json) {
+  const TimingSummary t = SummarizeTimes(ms);
+  json->Key(key);
+  json->BeginObject(true);
+  json->Key("count");
+  json->Int(static_cast<std::int64_t>(ms.size()));
+  json->Key("mean");
+  json->Double(t.mean);
+  json->Key("p95");
+  json->Double(t.p95);
+  json->Key("max");
+  json->Double(t.max);
+  json->EndObject();
+}
+
+// Per-stage cost of the run (docs/BENCHMARKS.md). CPU time and peak RSS are the whole
+// process's (all threads, dataset reading included) up to this point.
+void WriteTiming(const RunResult& r, JsonWriter* json) {
+  std::vector<double> coordinator_ms;
+  for (const ModuleRunStats& m : r.modules) {
+    coordinator_ms.insert(coordinator_ms.end(), m.coordinator_ms.begin(), m.coordinator_ms.end());
+  }
+  const std::vector<int>& iterations = r.backend.solver_iterations;
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  const auto seconds = [](const timeval& t) { return t.tv_sec + t.tv_usec * 1e-6; };
+  const double cpu_s = seconds(usage.ru_utime) + seconds(usage.ru_stime);
+  json->Key("timing");
+  json->BeginObject();
+  WriteTimes("coordinator_ms", coordinator_ms, json);
+  WriteTimes("marginalization_ms", r.backend.marginalization_ms, json);
+  WriteTimes("ceres_ms", r.backend.ceres_ms, json);
+  json->Key("solver_iterations");
+  json->BeginObject(true);
+  json->Key("solves");
+  json->Int(static_cast<std::int64_t>(iterations.size()));
+  json->Key("mean");
+  json->Double(iterations.empty() ? 0.0
+                                  : std::accumulate(iterations.begin(), iterations.end(), 0.0) /
+                                        static_cast<double>(iterations.size()));
+  json->Key("max");
+  json->Int(iterations.empty() ? 0 : *std::max_element(iterations.begin(), iterations.end()));
+  json->EndObject();
+  json->Key("data_span_s");
+  json->Double(r.data_span_s);
+  json->Key("real_time_factor");  // data seconds per wall second; > 1 is faster than real time
+  json->Double(r.wall_s > 0.0 ? r.data_span_s / r.wall_s : 0.0);
+  json->Key("cpu_s");
+  json->Double(cpu_s);
+  json->Key("cpu_use");  // CPU seconds per wall second of the run: 2 = both cores busy
+  json->Double(r.wall_s > 0.0 ? cpu_s / r.wall_s : 0.0);
+  json->Key("peak_rss_mb");
+  json->Double(static_cast<double>(usage.ru_maxrss) / 1024.0);  // ru_maxrss is in KiB on Linux
+  json->EndObject();
+}
+
 // `rt`: the real-time playback's stats (null in the sequential mode).
 void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStats* rt,
                   const std::string& path) {
@@ -146,6 +407,13 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
   }
   json.Key("initializations");
   json.Int(r.backend.initializations);
+  json.Key("input_warnings");  // what the input guard dropped or flagged, by kind
+  json.BeginObject(true);
+  for (const auto& [kind, count] : r.input.Counts()) {
+    json.Key(kind);
+    json.Int(static_cast<std::int64_t>(count));
+  }
+  json.EndObject();
   json.Key("resets");
   json.Int(r.backend.resets);
   json.Key("poses");
@@ -181,6 +449,7 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
     json.Int(b.solves_td_free);
     json.Key("mean_features");
     json.Double(m.MeanFeatures());
+    WriteTimes("frontend_ms", m.frontend_ms, &json);
     if (rt) {
       const ModuleRealtimeStats& o = rt->modules[i];
       json.Key("frames_released");
@@ -203,6 +472,7 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
   json.Key("max");
   json.Double(q.max);
   json.EndObject();
+  WriteTiming(r, &json);
   json.EndObject();
   json.SaveToFile(path);
 }
@@ -244,33 +514,43 @@ int RunRun(const RunArgs& args) {
 
   RunOptions options;
   options.cameras = ParseCameras(args.cameras, rig);
-  double next_report = 0.0;
-  double first_t = -1.0;
-  options.after_frame = [&](const backend::Estimator& e) {
-    if (args.quiet) return;
-    const auto [oldest, newest] = e.WindowSpan();
-    if (first_t < 0.0 && newest > 0.0) first_t = newest;
-    if (newest - first_t < next_report) return;
-    next_report += 5.0;
-    const auto& ms = e.stats().solver_ms;
-    std::cerr << fmt::format(
-        "t = {:7.2f} s  {:<13} window {:2} frames  {:4} features  last {:6.1f} ms\n",
-        newest - first_t, e.initialized() ? "tracking" : "initializing", e.Window().size(),
-        e.active_features(), ms.empty() ? 0.0 : ms.back());
-  };
   if (args.realtime && !args.tracks.empty()) {
     throw Error("--realtime plays camera images through the front ends; it cannot use --tracks");
   }
+  CountingSource counted(source.get());
+  std::vector<int> all_cameras(rig.modules.size());
+  std::iota(all_cameras.begin(), all_cameras.end(), 0);
+  // The modules the run uses, as FrameRecord::module indexes them.
+  const RigConfig used_rig =
+      SelectModules(rig, options.cameras.empty() ? all_cameras : options.cameras);
+  const Verbosity verbosity = args.quiet     ? Verbosity::kQuiet
+                              : args.verbose ? Verbosity::kVerbose
+                                             : Verbosity::kNormal;
+  RunConsole console(verbosity, isatty(STDERR_FILENO) != 0, &counted, used_rig);
+  auto logger =
+      std::make_shared<spdlog::logger>("vinsm", std::make_shared<ConsoleLogSink>(&console));
+  logger->set_level(verbosity == Verbosity::kQuiet     ? spdlog::level::err
+                    : verbosity == Verbosity::kVerbose ? spdlog::level::debug
+                                                       : spdlog::level::info);
+  const ScopedDefaultLogger log_scope(logger);
+  std::vector<FrameRecord> frames;  // on_frame calls are serialised (vio_runner.h)
+  options.on_frame = [&](const FrameRecord& f) {
+    frames.push_back(f);
+    console.Frame(f);
+  };
+  options.after_frame = [&](const backend::Estimator& e) { console.Progress(e); };
   RealtimeRunResult realtime;
   if (args.realtime) {
     RealtimeOptions realtime_options;
     realtime_options.speed = args.realtime_speed;
-    realtime = RunVioRealtime(source.get(), rig, config, options, realtime_options);
+    realtime = RunVioRealtime(&counted, rig, config, options, realtime_options);
   }
   const RunResult result = args.realtime ? std::move(realtime.run)
                            : args.tracks.empty()
-                               ? RunVio(source.get(), rig, config, options)
-                               : RunVioOnTracks(source.get(), tracks, rig, config, options);
+                               ? RunVio(&counted, rig, config, options)
+                               : RunVioOnTracks(&counted, tracks, rig, config, options);
+  console.Finish();
+  WriteFrames(frames, result.rig, args.out + "/frames.csv");
   WriteTrajectory(args.out + "/trajectory.tum", result.trajectory, TrajectoryFormat::kTum);
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
@@ -279,9 +559,10 @@ int RunRun(const RunArgs& args) {
 
   std::cout << fmt::format(
       "{} poses, {} initialization(s), {} reset(s), back end {:.1f} ms mean "
-      "({:.1f} p95), {:.1f} s wall\n",
+      "({:.1f} p95), {:.1f} s of data in {:.1f} s wall ({:.2f}x real time)\n",
       result.trajectory.size(), result.backend.initializations, result.backend.resets, q.mean,
-      q.p95, result.wall_s);
+      q.p95, counted.span_s(), result.wall_s,
+      result.wall_s > 0.0 ? counted.span_s() / result.wall_s : 0.0);
   std::cout << fmt::format("{:<10} {:>9} {:>10} {:>8} {:>13} {:>10} {:>14}\n", "module", "received",
                            "forwarded", "dropped", "marginalized", "discarded", "mean_features");
   for (std::size_t i = 0; i < result.modules.size(); ++i) {
@@ -304,9 +585,23 @@ int RunRun(const RunArgs& args) {
                                rt.modules[i].dropped_overload_backend);
     }
   }
-  for (const auto& msg : source->diagnostics().Messages()) std::cerr << "warning: " << msg << "\n";
-  for (const auto& msg : tracks_diag.Messages()) std::cerr << "warning: " << msg << "\n";
-  return result.backend.initializations > 0 ? 0 : 1;
+  const std::size_t problems = source->diagnostics().Messages().size() +
+                               tracks_diag.Messages().size() + result.input.Messages().size();
+  if (args.quiet && problems > 0) {
+    std::cerr << "warning: " << problems
+              << " input problem(s) skipped (run without --quiet to list them)\n";
+  } else {
+    for (const auto& msg : source->diagnostics().Messages())
+      std::cerr << "warning: " << msg << "\n";
+    for (const auto& msg : tracks_diag.Messages()) std::cerr << "warning: " << msg << "\n";
+    for (const auto& msg : result.input.Messages()) std::cerr << "warning: " << msg << "\n";
+  }
+  if (result.backend.initializations == 0) {
+    std::cerr << "vinsm: error: the estimator never initialized on " << args.dataset
+              << " (too little motion or too few features?); no trajectory\n";
+    return 1;
+  }
+  return 0;
 }
 
 }  // namespace
@@ -318,14 +613,18 @@ void RegisterRun(CLI::App& app, int* exit_code) {
   cmd->add_option("--rig", args->rig, "rig.yaml (default: DIR/rig.yaml or EuRoC sensor.yaml)");
   cmd->add_option("--config", args->config, "estimator.yaml (default: DIR/estimator.yaml)");
   cmd->add_option("--out", args->out,
-                  "output folder (trajectory.tum, imu_rate.tum, states.csv, summary.json)")
+                  "output folder (trajectory.tum, imu_rate.tum, states.csv, frames.csv, "
+                  "summary.json)")
       ->required();
   cmd->add_option("--cameras", args->cameras, "modules to use, e.g. 0,2 or front,down");
   cmd->add_option("--tracks", args->tracks,
                   "feature tracks file (docs/TRACKS.md) instead of images; IMU from --dataset");
   cmd->add_flag("--no-allocation", args->no_allocation, "equal feature budgets (ablation)");
   cmd->add_flag("--no-priority", args->no_priority, "forward every frame (ablation)");
-  cmd->add_flag("--quiet", args->quiet, "no progress lines");
+  auto* quiet = cmd->add_flag("--quiet,-q", args->quiet,
+                              "print only the final summary (no progress, no log messages)");
+  cmd->add_flag("--verbose,-v", args->verbose, "also a line per frame and debug log messages")
+      ->excludes(quiet);
   cmd->add_flag("--realtime", args->realtime,
                 "play the dataset at sensor rate through the concurrent pipeline "
                 "(docs/REALTIME.md); default: sequential, as fast as possible");

@@ -1,10 +1,25 @@
 #include <iostream>
+#include <new>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
 #include "commands.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/memory.h"
+
+namespace {
+
+// Messages of some libraries (OpenCV's cv::Exception) span lines; an error is printed as one.
+std::string OneLine(std::string text) {
+  for (char& c : text) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  while (!text.empty() && text.back() == ' ') text.pop_back();
+  return text;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   vinsm::TuneAllocatorForLargeBuffers();
@@ -18,13 +33,22 @@ int main(int argc, char** argv) {
   vinsm::cli::RegisterTrack(app, &exit_code);
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
+  } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
-  } catch (const vinsm::Error& e) {
-    std::cerr << "vinsm: error: " << e.what() << "\n";
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "vinsm: error: " << OneLine(e.what()) << " (see --help)\n";
     return 2;
+  } catch (const vinsm::Error& e) {
+    std::cerr << "vinsm: error: " << OneLine(e.what()) << "\n";
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "vinsm: error: out of memory\n";
+    return 1;
   } catch (const std::exception& e) {
-    std::cerr << "vinsm: unexpected error: " << e.what() << "\n";
+    // A library's exception (OpenCV, Ceres, yaml-cpp, std): an internal problem, not bad input.
+    std::cerr << "vinsm: error: internal: " << OneLine(e.what()) << "\n";
     return 1;
   }
   return exit_code;

@@ -59,6 +59,9 @@ constexpr double kMaxStarvedS = 2.0;
 // After a reset the new window is placed in the old world frame only if the IMU bridges the
 // gap within this long (dead reckoning drifts quadratically).
 constexpr double kMaxDeadReckoningS = 5.0;
+// No IMU sample for longer than this: the estimator restarts after the gap (AddImu). Shorter
+// gaps are interpolated (measured on ci_flight: 0.1 s gaps leave the ATE unchanged).
+constexpr double kMaxImuGapS = 0.2;
 // Monocular initialization: two successive alignments must agree this well on the metric
 // distance between shared frames (relative) and on the gravity direction, over at least
 // the given baseline.
@@ -181,6 +184,21 @@ Estimator::~Estimator() = default;
 
 void Estimator::AddImu(const ImuSample& sample) {
   if (!imu_.empty() && sample.t_ns <= imu_.back().t_ns) return;
+  if (!imu_.empty() && NsToSec(sample.t_ns - imu_.back().t_ns) > kMaxImuGapS) {
+    // An interval across the gap would integrate made-up motion (samples interpolated over
+    // it), and the frames inside it have no IMU: they are dropped, and a running estimator
+    // resets (counted as a failure) to re-initialize after the gap, placed in the old world
+    // frame by dead reckoning across it (ContinueWorldFrame) while that is short enough.
+    spdlog::warn("no IMU data for {:.3f} s before t = {:.3f} s: restarting",
+                 NsToSec(sample.t_ns - imu_.back().t_ns), NsToSec(sample.t_ns));
+    if (initialized_) ++stats_.resets;
+    Reset();
+    while (!pending_.empty() &&
+           pending_.front().t_ns + SecToNs(modules_[pending_.front().module]->td[0]) <
+               sample.t_ns) {
+      pending_.pop_front();
+    }
+  }
   imu_.push_back(sample);
   while (!pending_.empty()) {
     const FrameMeasurement& m = pending_.front();
@@ -406,11 +424,14 @@ void Estimator::SlideWindow(int module, Frame* newest) {
   for (const auto& f : window_) {
     if (f.get() != newest && f->module == module) last = f.get();
   }
+  const auto start = std::chrono::steady_clock::now();
   if (!last || last == window_.front().get() || IsKeyframe(*last)) {
     MarginalizeOldest();
   } else {
     DropFrame(last);
   }
+  stats_.marginalization_ms.push_back(
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
 }
 
 namespace {
@@ -618,6 +639,10 @@ void Estimator::Solve() {
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
   ceres::Solve(options, &problem, &summary);
   last_solve_failed_ = !summary.IsSolutionUsable();
+  stats_.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
+  // Ceres records the initial evaluation as iteration 0; the others are the steps.
+  stats_.solver_iterations.push_back(
+      summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
   for (const Slot& slot : slots) {
     const double* solved = in_arena.at(slot.state);
     std::copy(solved, solved + slot.size, slot.state);

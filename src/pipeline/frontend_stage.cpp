@@ -1,6 +1,7 @@
 #include "vinsm/pipeline/frontend_stage.h"
 
 #include <cassert>
+#include <chrono>
 
 namespace vinsm {
 namespace {
@@ -13,6 +14,11 @@ std::vector<std::unique_ptr<FeatureTracker>> MakeTrackers(const RigConfig& rig,
         std::make_unique<FeatureTracker>(static_cast<int>(i), rig.modules[i], config.frontend));
   }
   return trackers;
+}
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
 }
 
 std::vector<double> TimeOffsets(const RigConfig& rig) {
@@ -29,10 +35,14 @@ SequentialFrontend::SequentialFrontend(const RigConfig& rig, const EstimatorConf
 TrackedFrame SequentialFrontend::Process(const CameraFrame& frame) {
   assert(frame.module >= 0 && frame.module < static_cast<int>(trackers_.size()));
   TrackedFrame out;
+  const auto start = std::chrono::steady_clock::now();
   out.measurement = trackers_[frame.module]->Process(frame, coordinator_.Budget(frame.module),
                                                      coordinator_.ProbeCount());
+  const auto tracked = std::chrono::steady_clock::now();
   out.decision = coordinator_.OnFrame(out.measurement);
   out.budgets = coordinator_.Budgets();
+  out.track_ms = std::chrono::duration<double, std::milli>(tracked - start).count();
+  out.coordinator_ms = MsSince(tracked);
   return out;
 }
 
@@ -91,10 +101,14 @@ void ParallelFrontend::Worker(int module) {
         probe = coordinator_.ProbeCount();
       }
       TrackedFrame out;
+      const auto start = std::chrono::steady_clock::now();
       out.measurement = trackers_[module]->Process(*frame, budget, probe);
+      out.track_ms = MsSince(start);
       std::lock_guard<std::mutex> lock(coordinator_mutex_);
+      const auto decide = std::chrono::steady_clock::now();  // after waiting for the mutex
       out.decision = coordinator_.OnFrame(out.measurement);
       out.budgets = coordinator_.Budgets();
+      out.coordinator_ms = MsSince(decide);
       sink_(std::move(out));
     }
   } catch (...) {

@@ -22,6 +22,7 @@
 #include "vinsm/imu/imu_propagator.h"
 #include "vinsm/pipeline/bounded_queue.h"
 #include "vinsm/pipeline/frontend_stage.h"
+#include "vinsm/pipeline/input_guard.h"
 
 namespace vinsm {
 namespace {
@@ -279,9 +280,16 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   ParallelFrontend frontend(
       result.rig, config,
       [&](TrackedFrame&& tf) {
+        const FrameMeasurement& m = tf.measurement;
+        if (options.on_frame) {
+          options.on_frame({m.t_ns, m.module, m.budget, m.tracked,
+                            static_cast<int>(m.features.size()), tf.decision.action});
+        }
         ModuleRunStats& s = result.modules[tf.measurement.module];
         ++s.frames_received;
         s.features_sum += static_cast<double>(tf.measurement.features.size());
+        s.frontend_ms.push_back(tf.track_ms);
+        s.coordinator_ms.push_back(tf.coordinator_ms);
         if (tf.decision.action == FrameAction::kDrop) {
           ++s.frames_dropped;
           return;  // the estimator ignores it, as in the sequential driver
@@ -293,10 +301,11 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
       },
       realtime.frontend_queue_capacity);
 
+  InputGuard guard(source, rig);
   std::thread reader([&] {
     try {
       while (!error.failed()) {
-        std::optional<Measurement> m = source->Next();
+        std::optional<Measurement> m = guard.Next();
         if (!m || !read_ahead.Push(std::move(*m))) break;
       }
     } catch (...) {
@@ -404,6 +413,7 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   rt.backend_calls = static_cast<int>(busy.size());
   for (const BusyInterval& b : busy) rt.backend_busy_s += Ms(b.end - b.begin) * 1e-3;
   result.backend = estimator.stats();
+  result.input = guard.diagnostics();
   for (int m = 0; m < num_modules; ++m) result.calibration.push_back(estimator.Calibration(m));
   result.wall_s = std::chrono::duration<double>(Clock::now() - start).count();
   return out;

@@ -14,6 +14,7 @@
 #include "vinsm/core/time.h"
 #include "vinsm/imu/imu_propagator.h"
 #include "vinsm/pipeline/frontend_stage.h"
+#include "vinsm/pipeline/input_guard.h"
 
 namespace vinsm {
 namespace {
@@ -74,6 +75,10 @@ class SequentialBackend {
 
   void AddFrame(const FrameMeasurement& m, const FrameDecision& decision,
                 Coordinator* coordinator) {
+    if (options_.on_frame) {
+      options_.on_frame({m.t_ns, m.module, m.budget, m.tracked, static_cast<int>(m.features.size()),
+                         decision.action});
+    }
     ModuleRunStats& s = result_->modules[m.module];
     ++s.frames_received;
     s.features_sum += static_cast<double>(m.features.size());
@@ -134,7 +139,12 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
 
   SequentialFrontend frontend(result.rig, config);
   SequentialBackend backend(rig, config, options, &result);
-  while (auto m = source->Next()) {
+  std::optional<std::int64_t> first_ns;
+  std::int64_t last_ns = 0;
+  InputGuard guard(source, rig);
+  while (auto m = guard.Next()) {
+    last_ns = MeasurementTime(*m);
+    if (!first_ns) first_ns = last_ns;
     if (const auto* imu = std::get_if<ImuSample>(&*m)) {
       backend.AddImu(*imu);
       continue;
@@ -146,9 +156,13 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
     }
     frame.module = to_selected[frame.module];
     const TrackedFrame tf = frontend.Process(frame);
+    result.modules[frame.module].frontend_ms.push_back(tf.track_ms);
+    result.modules[frame.module].coordinator_ms.push_back(tf.coordinator_ms);
     backend.AddFrame(tf.measurement, tf.decision, &frontend.coordinator());
   }
   backend.Finish();
+  result.input = guard.diagnostics();
+  if (first_ns) result.data_span_s = NsToSec(last_ns - *first_ns);
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
@@ -168,10 +182,18 @@ RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurem
   for (const ModuleCalib& m : result.rig.modules) t_d.push_back(m.t_d);
   Coordinator coordinator(config.coordinator, t_d);
   SequentialBackend backend(rig, config, options, &result);
-  std::optional<Measurement> pending = imu->Next();
+  InputGuard guard(imu, rig);
+  std::optional<Measurement> pending = guard.Next();
+  std::int64_t first_ns = std::numeric_limits<std::int64_t>::max();
+  std::int64_t last_ns = std::numeric_limits<std::int64_t>::min();
+  const auto span = [&](std::int64_t t_ns) {
+    first_ns = std::min(first_ns, t_ns);
+    last_ns = std::max(last_ns, t_ns);
+  };
   // Feeds the IMU samples stamped up to `t_ns` (all of them for the maximum).
   const auto feed_imu = [&](std::int64_t t_ns) {
-    for (; pending && MeasurementTime(*pending) <= t_ns; pending = imu->Next()) {
+    for (; pending && MeasurementTime(*pending) <= t_ns; pending = guard.Next()) {
+      span(MeasurementTime(*pending));
       if (const auto* sample = std::get_if<ImuSample>(&*pending)) backend.AddImu(*sample);
     }
   };
@@ -180,14 +202,21 @@ RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurem
     assert(in.module >= 0 && in.module < static_cast<int>(to_selected.size()));
     if (to_selected[in.module] < 0) continue;
     feed_imu(in.t_ns);
+    span(in.t_ns);
     m = in;
     m.module = to_selected[in.module];
+    const auto decide = std::chrono::steady_clock::now();
     m.budget = coordinator.Budget(m.module);
     const FrameDecision decision = coordinator.OnFrame(m);
+    result.modules[m.module].coordinator_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decide)
+            .count());
     backend.AddFrame(m, decision, &coordinator);
   }
   feed_imu(std::numeric_limits<std::int64_t>::max());
   backend.Finish();
+  result.input = guard.diagnostics();
+  if (first_ns <= last_ns) result.data_span_s = NsToSec(last_ns - first_ns);
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

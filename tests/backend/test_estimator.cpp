@@ -649,6 +649,18 @@ TEST(Estimator, HoverDropsLastFrameMotionMarginalizesOldest) {
           << "t = " << s->t;
     }
   }
+  // The timing counters of summary.json: one marginalization time per frame that left the
+  // window, one Ceres time and iteration count per solve, within the iteration cap.
+  const int left = Sum(r.stats.modules, &ModuleBackendStats::frames_marginalized) +
+                   Sum(r.stats.modules, &ModuleBackendStats::frames_discarded);
+  EXPECT_EQ(r.stats.marginalization_ms.size(), static_cast<std::size_t>(left));
+  ASSERT_EQ(r.stats.ceres_ms.size(), r.stats.solver_iterations.size());
+  EXPECT_GE(r.stats.ceres_ms.size(), r.stats.solver_ms.size());
+  const int cap = EstimatorConfig{}.backend.max_solver_iterations;
+  EXPECT_EQ(*std::max_element(r.stats.solver_iterations.begin(), r.stats.solver_iterations.end()),
+            cap);
+  EXPECT_GE(*std::min_element(r.stats.solver_iterations.begin(), r.stats.solver_iterations.end()),
+            0);
 }
 
 // e. The side camera is silent for 3 s in flight, then comes back.

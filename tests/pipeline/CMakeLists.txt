@@ -12,3 +12,6 @@ file(WRITE ${tsan_label_script}
      "  set_tests_properties(\${test_pipeline_threads_TESTS} PROPERTIES LABELS tsan)\n"
      "endif()\n")
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${tsan_label_script})
+
+# Fault injection through the simulator and the measurement-stream wrapper (issue 9).
+vinsm_add_test(test_fault_injection SOURCES test_fault_injection.cpp)

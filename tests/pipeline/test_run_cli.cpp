@@ -1,10 +1,14 @@
-// `vinsm run` as a user calls it: output files, summary keys, camera subsets, bad arguments.
+// `vinsm run` as a user calls it: output files, summary keys, camera subsets, frames.csv,
+// console output (--quiet, --verbose, terminal or not) and one-line errors.
 #include <sys/wait.h>
 #include <algorithm>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -26,6 +30,63 @@ std::string ReadFile(const std::string& path) {
 int RunVinsm(const std::string& args, const std::string& log) {
   const int status = std::system((kVinsm + " " + args + " > " + log + " 2>&1").c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+struct Output {
+  int code = -1;
+  std::string out;
+  std::string err;
+};
+
+// stdout and stderr apart, both redirected to files (so stderr is not a terminal).
+Output RunVinsmSplit(const std::string& args, const std::string& prefix) {
+  const int status =
+      std::system((kVinsm + " " + args + " > " + prefix + ".out 2> " + prefix + ".err").c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ReadFile(prefix + ".out"),
+          ReadFile(prefix + ".err")};
+}
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  std::string line;
+  while (std::getline(ss, line)) out.push_back(line);
+  return out;
+}
+
+bool StartsWith(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
+
+struct FrameRow {
+  std::string module;
+  int budget = 0;
+  std::string decision;
+};
+
+// frames.csv: "t_s,module,budget,tracked,features,decision" after a header line.
+std::vector<FrameRow> ReadFrames(const std::string& path) {
+  std::vector<FrameRow> rows;
+  const std::vector<std::string> lines = Lines(ReadFile(path));
+  EXPECT_FALSE(lines.empty()) << path;
+  if (lines.empty()) return rows;
+  EXPECT_EQ(lines[0], "# t_s,module,budget,tracked,features,decision");
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    std::vector<std::string> f;
+    std::stringstream ss(lines[i]);
+    std::string item;
+    while (std::getline(ss, item, ',')) f.push_back(item);
+    EXPECT_EQ(f.size(), 6u) << lines[i];
+    if (f.size() != 6) continue;
+    rows.push_back({f[1], std::stoi(f[2]), f[5]});
+  }
+  return rows;
+}
+
+// The integer after `"key": ` following `"module"` in summary.json.
+int CameraCount(const std::string& summary, const std::string& module, const std::string& key) {
+  const std::size_t at = summary.find("\"" + module + "\"");
+  const std::size_t k = summary.find("\"" + key + "\": ", at);
+  if (at == std::string::npos || k == std::string::npos) return -1;
+  return std::stoi(summary.substr(k + key.size() + 4));
 }
 
 class RunCli : public ::testing::Test {
@@ -60,6 +121,16 @@ TEST_F(RunCli, WritesTrajectoryStatesAndSummary) {
                           "\"solver_ms\"", "\"mean\"", "\"p95\"", "\"max\""}) {
     EXPECT_NE(summary.find(key), std::string::npos) << key << " missing in\n" << summary;
   }
+  // Per-stage timing (docs/BENCHMARKS.md): the front end's count is its camera's frames.
+  for (const char* key :
+       {"\"timing\"", "\"coordinator_ms\"", "\"marginalization_ms\"", "\"ceres_ms\"",
+        "\"solver_iterations\"", "\"real_time_factor\"", "\"cpu_use\"", "\"peak_rss_mb\""}) {
+    EXPECT_NE(summary.find(key), std::string::npos) << key << " missing in\n" << summary;
+  }
+  const std::size_t fe = summary.find("\"frontend_ms\"", summary.find("\"front\""));
+  ASSERT_NE(fe, std::string::npos) << summary;
+  EXPECT_EQ(CameraCount(summary.substr(fe), "frontend_ms", "count"),
+            CameraCount(summary, "front", "frames_received"));
   // One states.csv row per trajectory row, plus the header.
   const std::string states = ReadFile(out + "/states.csv");
   EXPECT_EQ(static_cast<std::size_t>(std::count(states.begin(), states.end(), '\n')),
@@ -106,6 +177,157 @@ TEST_F(RunCli, BadArgumentsNameTheProblem) {
   EXPECT_NE(ReadFile(log).find("camera index 7"), std::string::npos) << ReadFile(log);
   EXPECT_EQ(RunVinsm("run --dataset " + Dir() + "/nothing.bag --out " + Dir() + "/bad", log), 2);
   EXPECT_NE(ReadFile(log).find("--rig"), std::string::npos) << ReadFile(log);
+}
+
+// Without a terminal: progress as plain lines (no carriage returns, no escape codes), the
+// library's log messages as "level: message", the summary on stdout; frames.csv has one row
+// per frame with the coordinator's budget and decision, matching the summary's counts.
+TEST_F(RunCli, PlainProgressLinesAndFramesCsvWithoutTerminal) {
+  const std::string out = Dir() + "/plain";
+  const Output r = RunVinsmSplit("run --dataset " + Dir() + "/data --out " + out, out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\x1b'), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("info: initialized at"), std::string::npos) << r.err;
+  int progress_lines = 0;
+  for (const std::string& line : Lines(r.err)) {
+    if (StartsWith(line, "t = ")) {
+      ++progress_lines;
+      EXPECT_NE(line.find('%'), std::string::npos) << line;
+    }
+  }
+  EXPECT_GE(progress_lines, 2) << r.err;  // 8 s of data: a line every 5 s
+  EXPECT_NE(r.out.find("x real time)"), std::string::npos) << r.out;
+
+  const std::vector<FrameRow> rows = ReadFrames(out + "/frames.csv");
+  const std::string summary = ReadFile(out + "/summary.json");
+  for (const std::string module : {"front", "top", "down"}) {
+    int frames = 0;
+    int dropped = 0;
+    int min_budget = 1 << 30;
+    int max_budget = 0;
+    for (const FrameRow& f : rows) {
+      if (f.module != module) continue;
+      ++frames;
+      dropped += f.decision == "drop";
+      EXPECT_TRUE(f.decision == "insert" || f.decision == "attach" || f.decision == "drop")
+          << f.decision;
+      min_budget = std::min(min_budget, f.budget);
+      max_budget = std::max(max_budget, f.budget);
+    }
+    EXPECT_EQ(frames, CameraCount(summary, module, "frames_received")) << module;
+    EXPECT_EQ(dropped, CameraCount(summary, module, "frames_dropped")) << module;
+    // The allocation follows the tracked counts: budgets move during the flight.
+    EXPECT_GT(max_budget - min_budget, 10) << module;
+  }
+}
+
+// --quiet: the summary on stdout and nothing else. --no-allocation: every camera's budget is
+// total_features / 3 on every frame (frames.csv records what the coordinator allotted).
+TEST_F(RunCli, QuietPrintsOnlyTheSummary) {
+  const std::string out = Dir() + "/quiet";
+  const Output r =
+      RunVinsmSplit("run --quiet --no-allocation --dataset " + Dir() + "/data --out " + out, out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(r.err.empty()) << r.err;
+  const std::vector<std::string> lines = Lines(r.out);
+  ASSERT_EQ(lines.size(), 5u) << r.out;  // totals, table header, one row per camera
+  EXPECT_NE(lines[0].find("poses"), std::string::npos) << r.out;
+  EXPECT_TRUE(StartsWith(lines[1], "module")) << r.out;
+  const std::vector<FrameRow> rows = ReadFrames(out + "/frames.csv");
+  ASSERT_FALSE(rows.empty());
+  const auto [lo, hi] =
+      std::minmax_element(rows.begin(), rows.end(),
+                          [](const FrameRow& a, const FrameRow& b) { return a.budget < b.budget; });
+  EXPECT_LE(hi->budget - lo->budget, 1);  // FN / N, rounded so that the budgets sum to FN
+}
+
+// --verbose: one line per frame (as many as frames.csv rows) besides the progress lines.
+TEST_F(RunCli, VerbosePrintsALinePerFrame) {
+  const std::string out = Dir() + "/verbose";
+  const Output r = RunVinsmSplit("run --verbose --dataset " + Dir() + "/data --out " + out, out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::map<std::string, int> frame_lines;
+  for (const std::string& line : Lines(r.err)) {
+    if (!StartsWith(line, "frame t = ")) continue;
+    for (const char* module : {"front", "top", "down"}) {
+      if (line.find(std::string(" ") + module + " ") != std::string::npos) ++frame_lines[module];
+    }
+    EXPECT_NE(line.find("budget"), std::string::npos) << line;
+  }
+  std::map<std::string, int> frame_rows;
+  for (const FrameRow& f : ReadFrames(out + "/frames.csv")) ++frame_rows[f.module];
+  EXPECT_EQ(frame_lines, frame_rows);
+  EXPECT_NE(r.err.find("t = "), std::string::npos) << "no progress lines";
+}
+
+// On a terminal (util-linux `script` gives the run a pseudo-terminal): one bar redrawn in place
+// with percent, rate and ETA, ending at 100 % on its own line; no plain progress lines.
+TEST_F(RunCli, TerminalShowsOneUpdatingBar) {
+  if (!std::filesystem::exists("/usr/bin/script")) GTEST_SKIP() << "/usr/bin/script not found";
+  const std::string out = Dir() + "/tty";
+  const std::string command =
+      kVinsm + " run --dataset " + Dir() + "/data --out " + out + " > " + out + ".out";
+  const int status =
+      std::system(("/usr/bin/script -qec '" + command + "' /dev/null > " + out + ".tty").c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << ReadFile(out + ".tty");
+  const std::string tty = ReadFile(out + ".tty");
+  EXPECT_GT(std::count(tty.begin(), tty.end(), '\r'), 3) << tty;
+  EXPECT_NE(tty.find("% "), std::string::npos) << tty;
+  EXPECT_NE(tty.find("ETA "), std::string::npos) << tty;
+  EXPECT_NE(tty.find("x  ETA"), std::string::npos) << "no rate: " << tty;
+  EXPECT_EQ(tty.find("\nt = "), std::string::npos) << "plain progress lines on a terminal";
+  // The last redraw is the finished bar, then a newline.
+  const std::size_t last = tty.rfind('\r', tty.find_last_not_of("\r\n"));
+  ASSERT_NE(last, std::string::npos);
+  EXPECT_NE(tty.find("100%", last), std::string::npos) << tty.substr(last);
+  EXPECT_NE(ReadFile(out + ".out").find("poses"), std::string::npos);
+}
+
+// Every error is exactly one line "vinsm: error: ..." on stderr, nothing on stdout, status 2.
+TEST_F(RunCli, ErrorsAreOneLine) {
+  const std::string data = Dir() + "/data";
+  const std::string bad = Dir() + "/err";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"run --dataset " + data, "--out"},
+      {"run --dataset " + data + " --out " + bad + " --frobnicate", "--frobnicate"},
+      {"run --dataset " + Dir() + "/missing --out " + bad, "missing"},
+      {"run --quiet --verbose --dataset " + data + " --out " + bad, "--verbose"},
+      {"run --cameras rear --dataset " + data + " --out " + bad, "'rear'"},
+      {"", "subcommand"},
+  };
+  for (const auto& [args, names] : cases) {
+    const Output r = RunVinsmSplit(args, bad);
+    EXPECT_EQ(r.code, 2) << args;
+    EXPECT_TRUE(StartsWith(r.err, "vinsm: error: ")) << args << "\n" << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << args << "\n" << r.err;
+    EXPECT_NE(r.err.find(names), std::string::npos) << args << "\n" << r.err;
+    EXPECT_TRUE(r.out.empty()) << args << "\n" << r.out;
+  }
+}
+
+// README.md's annotated rig.yaml is config/quadrotor_3cam/rig.yaml as the loader reads it
+// (`vinsm info` prints every parsed value), so the README's keys cannot drift from the loader's.
+TEST(Readme, RigExampleReadsAsTheQuadrotorRig) {
+  const std::string source = VINSM_SOURCE_DIR;
+  const std::string readme = ReadFile(source + "/README.md");
+  const std::size_t section = readme.find("\n## rig.yaml");
+  ASSERT_NE(section, std::string::npos) << "README.md has no rig.yaml section";
+  const std::size_t begin = readme.find("```yaml\n", section);
+  ASSERT_NE(begin, std::string::npos);
+  const std::size_t end = readme.find("\n```", begin + 8);
+  ASSERT_NE(end, std::string::npos);
+  const std::string dir = testing::MakeTempDir("readme_rig");
+  std::ofstream(dir + "/rig.yaml") << readme.substr(begin + 8, end + 1 - (begin + 8));
+  // The first line of `vinsm info` names the file; the rest is the parsed rig.
+  const auto parsed = [&](const std::string& path, const std::string& log) {
+    const Output r = RunVinsmSplit("info " + path, log);
+    EXPECT_EQ(r.code, 0) << path << ": " << r.err;
+    return r.out.substr(std::min(r.out.size(), r.out.find('\n') + 1));
+  };
+  const std::string from_readme = parsed(dir + "/rig.yaml", dir + "/readme");
+  EXPECT_NE(from_readme.find("modules: 3"), std::string::npos) << from_readme;
+  EXPECT_EQ(from_readme, parsed(source + "/config/quadrotor_3cam/rig.yaml", dir + "/config"));
 }
 
 }  // namespace

@@ -198,8 +198,9 @@ TEST(Scenario, GivenRigIsPerturbedAsSpecified) {
 
 TEST(Scenario, EveryPresetLoads) {
   const std::vector<std::string> names = PresetNames();
-  for (const char* expected : {"calibration", "demo", "euroc_async", "euroc_stereo",
-                               "failure_recovery", "mixed_types", "vent_pipe", "wall_inspection"}) {
+  for (const char* expected :
+       {"calibration", "demo", "euroc_3cam", "euroc_async", "euroc_stereo", "failure_recovery",
+        "mixed_types", "timing_3cam", "vent_pipe", "wall_inspection"}) {
     EXPECT_TRUE(std::find(names.begin(), names.end(), expected) != names.end()) << expected;
   }
   for (const std::string& name : names) {

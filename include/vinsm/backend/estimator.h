@@ -55,6 +55,11 @@ struct EstimatorStats {
   int resets = 0;
   std::vector<ModuleBackendStats> modules;
   std::vector<double> solver_ms;  ///< wall time of every solve (incl. marginalization)
+  /// Wall time of every window slide (Schur complement of the oldest frame, or a dropped
+  /// frame taken out of the prior); part of solver_ms.
+  std::vector<double> marginalization_ms;
+  std::vector<double> ceres_ms;        ///< time inside ceres::Solve, per solve
+  std::vector<int> solver_iterations;  ///< Ceres iterations per solve (without iteration 0)
 };
 
 /// Asynchronous multi-camera sliding-window VIO back end (VINS-Multi, Wang et al., sec. II-C;
@@ -108,6 +113,16 @@ class Estimator {
   std::pair<double, double> WindowSpan() const;
   /// Number of features with a depth estimate that entered the last solve.
   int active_features() const { return last_active_features_; }
+  /// Sizes of the internal buffers (soak runs check that none grows with the run length).
+  struct BufferSizes {
+    std::size_t imu_samples = 0;     ///< raw IMU buffer
+    std::size_t pending_frames = 0;  ///< frames waiting for IMU data
+    std::size_t window_frames = 0;
+    std::size_t features = 0;  ///< landmarks observed in the window
+  };
+  BufferSizes buffer_sizes() const {
+    return {imu_.size(), pending_.size(), window_.size(), features_.size()};
+  }
 
  private:
   struct Frame;

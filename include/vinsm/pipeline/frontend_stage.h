@@ -20,7 +20,9 @@ namespace vinsm {
 struct TrackedFrame {
   FrameMeasurement measurement;
   FrameDecision decision;
-  std::vector<int> budgets;  ///< all cameras' budgets right after this frame's reallocation
+  std::vector<int> budgets;     ///< all cameras' budgets right after this frame's reallocation
+  double track_ms = 0.0;        ///< wall time of the front end (FeatureTracker::Process)
+  double coordinator_ms = 0.0;  ///< wall time of the coordinator's decision and reallocation
 };
 
 /// Front ends of all modules plus the coordinator, driven sequentially in input order: the

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -7,6 +8,7 @@
 #include "vinsm/backend/estimator.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
+#include "vinsm/coordinator/coordinator.h"
 #include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
@@ -16,11 +18,23 @@ namespace vinsm {
 /// Front-end and coordinator counters of one module over a run (summary.json `cameras`).
 struct ModuleRunStats {
   std::string id;
-  int frames_received = 0;    ///< frames its front end processed
-  int frames_forwarded = 0;   ///< insert or attach decisions of the coordinator
-  int frames_dropped = 0;     ///< dropped by the coordinator's frame priority
-  double features_sum = 0.0;  ///< features tracked, summed over received frames
+  int frames_received = 0;               ///< frames its front end processed
+  int frames_forwarded = 0;              ///< insert or attach decisions of the coordinator
+  int frames_dropped = 0;                ///< dropped by the coordinator's frame priority
+  double features_sum = 0.0;             ///< features tracked, summed over received frames
+  std::vector<double> frontend_ms{};     ///< front-end wall time of every received frame
+  std::vector<double> coordinator_ms{};  ///< coordinator decision time of every received frame
   double MeanFeatures() const { return frames_received ? features_sum / frames_received : 0.0; }
+};
+
+/// One camera frame as the coordinator handled it (`vinsm run`'s frames.csv).
+struct FrameRecord {
+  std::int64_t t_ns = 0;  ///< camera stamp (without t_d)
+  int module = -1;        ///< index into RunResult::rig.modules
+  int budget = 0;         ///< fn_i the coordinator allocated to this frame
+  int tracked = 0;        ///< tfn_i: features tracked from the module's previous frame
+  int features = 0;       ///< features in the measurement (tracked + newly detected)
+  FrameAction action = FrameAction::kInsert;
 };
 
 struct RunOptions {
@@ -28,6 +42,9 @@ struct RunOptions {
   std::vector<int> cameras;
   /// Called after every frame the back end processed, with the estimator (tests, progress).
   std::function<void(const backend::Estimator&)> after_frame;
+  /// Called once per frame of a selected module, after the coordinator's decision, in decision
+  /// order. In real time it runs on a front-end thread under the coordinator mutex: keep it quick.
+  std::function<void(const FrameRecord&)> on_frame;
 };
 
 struct RunResult {
@@ -43,7 +60,13 @@ struct RunResult {
   /// Each selected module's calibration at the end of the run (online estimates, if enabled).
   std::vector<ModuleCalib> calibration;
   backend::EstimatorStats backend;
+  /// Counted warnings of the InputGuard where the stream entered (vinsm/pipeline/input_guard.h):
+  /// items it dropped or flagged. The source's own warnings stay in the source.
+  Diagnostics input;
   double wall_s = 0.0;
+  /// Last minus first measurement stamp of the stream (s): data span / wall_s is the
+  /// real-time factor. Set by the sequential drivers.
+  double data_span_s = 0.0;
 };
 
 /// The rig restricted to `cameras` (indices into rig.modules, in the given order). Throws

@@ -1,0 +1,244 @@
+// Soak run (issue 9, docs/BENCHMARKS.md, "Soak", driven by scripts/soak.sh): the sequential
+// pipeline (image decode, input guard, front ends, coordinator, back end, IMU-rate output) over a
+// long dataset, sampling the process's resident memory and the estimator's buffers every SAMPLE_S
+// seconds of sensor time. Not a Google Benchmark: one run, a CSV and a summary.
+//
+//   bench_soak run|stream DATASET_DIR OUT.csv [SAMPLE_S (10)]
+//
+// run: RunVio, as `vinsm run` does; it returns every pose, state and IMU-rate row, so its memory
+// grows with the run by design. stream: the same stages driven here in RunVio's order (input
+// guard, SequentialFrontend, Estimator, IMU-rate propagation re-based on every estimate), with
+// the outputs consumed instead of kept, as a deployment streams them.
+//
+// CSV columns: sensor_s (since the first estimate), wall_s, rss_mb, hwm_mb (peak), the
+// estimator's window_frames, features, imu_samples and pending_frames, frames_processed.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <deque>
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "vinsm/config/estimator_config.h"
+#include "vinsm/config/rig_config.h"
+#include "vinsm/core/error.h"
+#include "vinsm/core/time.h"
+#include "vinsm/eval/evaluate.h"
+#include "vinsm/imu/imu_propagator.h"
+#include "vinsm/io/asl.h"
+#include "vinsm/io/trajectory.h"
+#include "vinsm/pipeline/frontend_stage.h"
+#include "vinsm/pipeline/input_guard.h"
+#include "vinsm/pipeline/vio_runner.h"
+
+namespace {
+
+// VmRSS and VmHWM of this process (MB), from /proc/self/status.
+std::pair<double, double> ResidentMb() {
+  std::ifstream in("/proc/self/status");
+  std::string key;
+  double rss = 0.0;
+  double hwm = 0.0;
+  while (in >> key) {
+    double kb = 0.0;
+    if (key == "VmRSS:" && in >> kb) rss = kb / 1024.0;
+    if (key == "VmHWM:" && in >> kb) hwm = kb / 1024.0;
+  }
+  return {rss, hwm};
+}
+
+struct Sample {
+  double sensor_s, wall_s, rss_mb, hwm_mb;
+  vinsm::backend::Estimator::BufferSizes buffers;
+  std::size_t frames_processed;
+};
+
+// Samples memory and buffers after each processed frame, every `period_s` of sensor time.
+class Sampler {
+ public:
+  explicit Sampler(double period_s) : period_s_(period_s) {}
+  void AfterFrame(const vinsm::backend::Estimator& e) {
+    if (!e.initialized()) return;
+    ++frames_;
+    const double t = e.WindowSpan().second;
+    if (t0_ < 0.0) t0_ = t;
+    if (!samples_.empty() && t - t0_ < static_cast<double>(samples_.size()) * period_s_) return;
+    const auto [rss, hwm] = ResidentMb();
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    samples_.push_back({t - t0_, wall, rss, hwm, e.buffer_sizes(), frames_});
+  }
+  const std::vector<Sample>& samples() const { return samples_; }
+
+ private:
+  double period_s_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  std::vector<Sample> samples_;
+  double t0_ = -1.0;
+  std::size_t frames_ = 0;
+};
+
+// What a run produced, as far as the summary needs it.
+struct Outcome {
+  vinsm::backend::EstimatorStats backend;
+  vinsm::Trajectory trajectory;
+  std::size_t imu_rate_rows = 0;
+  std::size_t guard_warnings = 0;
+  double wall_s = 0.0;
+  std::size_t kept_bytes = 0;  // rows the run returns (capacity)
+};
+
+Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
+                   const vinsm::EstimatorConfig& config, Sampler* sampler) {
+  vinsm::RunOptions options;
+  options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
+  vinsm::RunResult r = vinsm::RunVio(source, rig, config, options);
+  Outcome out{r.backend, r.trajectory, r.imu_rate.size(), r.input.Total(), r.wall_s, 0};
+  out.kept_bytes = (r.trajectory.capacity() + r.imu_rate.capacity()) * sizeof(vinsm::StampedPose) +
+                   r.states.capacity() * sizeof(vinsm::backend::FrameEstimate);
+  for (const vinsm::ModuleRunStats& m : r.modules) {
+    out.kept_bytes += (m.frontend_ms.capacity() + m.coordinator_ms.capacity()) * sizeof(double);
+  }
+  return out;
+}
+
+// RunVio's loop for all modules, keeping only the camera-rate poses (for the ATE, 64 B per
+// frame) and the latest IMU-rate state.
+Outcome StreamMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
+                   const vinsm::EstimatorConfig& config, Sampler* sampler) {
+  const auto start = std::chrono::steady_clock::now();
+  Outcome out;
+  vinsm::SequentialFrontend frontend(rig, config);
+  vinsm::backend::Estimator estimator(rig, config);
+  vinsm::ImuPropagator propagator(vinsm::GravityW(rig.imu.gravity_magnitude));
+  std::deque<vinsm::ImuSample> recent;  // RunVio's re-basing buffer
+  bool propagating = false;
+  estimator.SetOutputCallback([&](const vinsm::backend::FrameEstimate& e) {
+    out.trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
+    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
+  });
+  vinsm::InputGuard guard(source, rig);
+  while (auto m = guard.Next()) {
+    if (const auto* imu = std::get_if<vinsm::ImuSample>(&*m)) {
+      recent.push_back(*imu);
+      if (recent.size() > 2000) recent.pop_front();
+      estimator.AddImu(*imu);
+      if (propagating) {
+        propagator.Propagate(*imu);
+        ++out.imu_rate_rows;
+      }
+      continue;
+    }
+    const vinsm::TrackedFrame tf = frontend.Process(std::get<vinsm::CameraFrame>(*m));
+    estimator.AddFrame(tf.measurement, tf.decision);
+    const auto [oldest, newest] = estimator.WindowSpan();
+    frontend.coordinator().SetWindowSpan(oldest, newest);
+    sampler->AfterFrame(estimator);
+  }
+  estimator.Finish();
+  out.backend = estimator.stats();
+  out.guard_warnings = guard.diagnostics().Total();
+  out.kept_bytes = out.trajectory.capacity() * sizeof(vinsm::StampedPose);
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+int Run(int argc, char** argv) {
+  if (argc < 4 || (std::string(argv[1]) != "run" && std::string(argv[1]) != "stream")) {
+    std::cerr << "usage: bench_soak run|stream DATASET_DIR OUT.csv [SAMPLE_S]\n";
+    return 2;
+  }
+  const bool stream = std::string(argv[1]) == "stream";
+  const std::string dir = argv[2];
+  const double sample_s = argc > 4 ? std::atof(argv[4]) : 10.0;
+  if (!(sample_s > 0.0)) throw vinsm::Error("bench_soak: SAMPLE_S must be > 0");
+  const vinsm::RigConfig rig = vinsm::ResolveRigForDataset(dir, "");
+  const vinsm::EstimatorConfig config = vinsm::LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto source = vinsm::OpenAslDataset(dir, rig);
+
+  Sampler sampler(sample_s);
+  const Outcome r = stream ? StreamMode(source.get(), rig, config, &sampler)
+                           : RunVioMode(source.get(), rig, config, &sampler);
+  const auto [rss_end, hwm_end] = ResidentMb();
+  const std::vector<Sample>& samples = sampler.samples();
+  if (samples.empty()) throw vinsm::Error("bench_soak: the estimator never initialized");
+
+  std::ofstream csv(argv[3]);
+  csv << "sensor_s,wall_s,rss_mb,hwm_mb,window_frames,features,imu_samples,pending_frames,"
+         "frames_processed\n";
+  for (const Sample& s : samples) {
+    csv << fmt::format("{:.1f},{:.1f},{:.1f},{:.1f},{},{},{},{},{}\n", s.sensor_s, s.wall_s,
+                       s.rss_mb, s.hwm_mb, s.buffers.window_frames, s.buffers.features,
+                       s.buffers.imu_samples, s.buffers.pending_frames, s.frames_processed);
+  }
+  if (!csv) throw vinsm::Error(std::string("bench_soak: cannot write ") + argv[3]);
+
+  // The estimator's per-solve statistics grow with the run too.
+  const vinsm::backend::EstimatorStats& b = r.backend;
+  const std::size_t stats_bytes =
+      (b.solver_ms.capacity() + b.marginalization_ms.capacity() + b.ceres_ms.capacity()) *
+          sizeof(double) +
+      b.solver_iterations.capacity() * sizeof(int);
+
+  vinsm::Diagnostics diag;
+  const vinsm::Trajectory gt = vinsm::ReadTrajectory(
+      dir + "/mav0/state_groundtruth_estimate0/data.csv", vinsm::TrajectoryFormat::kEuroc, &diag);
+  vinsm::EvalOptions eval;
+  eval.alignment = vinsm::AlignmentType::kPosYaw;
+  const double ate = vinsm::EvaluateTrajectories(gt, r.trajectory, eval).ape.stats.rmse;
+
+  const Sample* at2 = &samples.back();
+  for (const Sample& s : samples) {
+    if (s.sensor_s >= 120.0) {
+      at2 = &s;
+      break;
+    }
+  }
+  const Sample& last = samples.back();
+  std::cout << fmt::format("mode {}: wall {:.1f} s, initializations {}, resets {}\n", argv[1],
+                           r.wall_s, b.initializations, b.resets);
+  std::cout << fmt::format("poses {}, IMU-rate rows {}, posyaw ATE {:.3f} m\n", r.trajectory.size(),
+                           r.imu_rate_rows, ate);
+  std::cout << fmt::format("input guard warnings {}, source warnings {}\n", r.guard_warnings,
+                           source->diagnostics().Total());
+  std::cout << fmt::format(
+      "RSS at {:.0f} s of flight {:.1f} MB, at {:.0f} s {:.1f} MB ({:+.1f} %), peak {:.1f} MB\n",
+      at2->sensor_s, at2->rss_mb, last.sensor_s, last.rss_mb,
+      100.0 * (last.rss_mb - at2->rss_mb) / at2->rss_mb, last.hwm_mb);
+  std::cout << fmt::format(
+      "RSS after the run {:.1f} MB; rows the run returns {:.1f} MB, estimator statistics "
+      "{:.1f} MB (capacities)\n",
+      rss_end, static_cast<double>(r.kept_bytes) / (1024.0 * 1024.0),
+      static_cast<double>(stats_bytes) / (1024.0 * 1024.0));
+  std::size_t max_window = 0, max_features = 0, max_imu = 0, max_pending = 0;
+  for (const Sample& s : samples) {
+    max_window = std::max(max_window, s.buffers.window_frames);
+    max_features = std::max(max_features, s.buffers.features);
+    max_imu = std::max(max_imu, s.buffers.imu_samples);
+    max_pending = std::max(max_pending, s.buffers.pending_frames);
+  }
+  std::cout << fmt::format(
+      "max over {} samples: window {} frames, {} landmarks, IMU buffer {} samples, {} pending "
+      "frames\n",
+      samples.size(), max_window, max_features, max_imu, max_pending);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "bench_soak: " << e.what() << "\n";
+    return 1;
+  }
+}

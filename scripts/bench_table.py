@@ -1,0 +1,406 @@
+#!/usr/bin/python3
+"""Markdown tables of scripts/benchmark.sh's runs (docs/BENCHMARKS.md, "Reproducing").
+
+Reads WORK/meta_<stage>.txt and WORK/manifest_<stage>.tsv of every stage run so far, each run's
+summary.json (vinsm run) and eval.json (vinsm eval), and writes one markdown block. With --doc it
+also replaces the text between <!-- bench:begin --> and <!-- bench:end --> in that file.
+
+A run FAILS (the paper's "x") when it did not initialize, reset at least once, has no evaluated
+pose, covers less than MIN_COVERAGE of the ground-truth time span (late initialization), or has
+an ATE above MAX_ATE_M. Cells give mean +- sample standard deviation over the runs that did not
+fail, and the failure count.
+
+Standard library only.
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+
+MAX_ATE_M = 1.0
+MIN_COVERAGE = 0.5
+STAGES = ("table1", "euroc", "timing")
+BEGIN = "<!-- bench:begin -->"
+END = "<!-- bench:end -->"
+
+
+def read_meta(path):
+    meta = {}
+    with open(path) as f:
+        for line in f:
+            key, _, value = line.rstrip("\n").partition("=")
+            meta[key] = value
+    return meta
+
+
+def load_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def stamp_span(path, euroc):
+    """First and last stamp (s) of a TUM file or an EuRoC ground-truth CSV; None if empty."""
+    first = last = None
+    try:
+        with open(path) as f:
+            for line in f:
+                if not line.strip() or line[0] in "#t":
+                    continue
+                field = line.split("," if euroc else None, 1)[0]
+                t = float(field) * (1e-9 if euroc else 1.0)
+                first = t if first is None else first
+                last = t
+    except (OSError, ValueError):
+        return None
+    return None if first is None else (first, last)
+
+
+def path_length(gt_csv):
+    total = 0.0
+    prev = None
+    with open(gt_csv) as f:
+        for line in f:
+            if not line.strip() or line[0] == "#":
+                continue
+            p = [float(x) for x in line.split(",")[1:4]]
+            if prev is not None:
+                total += math.dist(p, prev)
+            prev = p
+    return total
+
+
+class Run:
+    """One manifest row with its results and failure verdict."""
+
+    def __init__(self, row):
+        self.group = row["group"]
+        self.scenario = row["scenario"]
+        self.seed = row["seed"]
+        self.variant = row["variant"]
+        self.dataset = row["dataset"]
+        self.out = row["out"]
+        self.wall_s = float(row["wall_s"])
+        self.exit = int(row["exit"])
+        self.summary = load_json(os.path.join(self.out, "summary.json"))
+        self.eval = load_json(os.path.join(self.out, "eval.json"))
+        self.ate = self.rpe = None
+        if self.eval:
+            self.ate = self.eval["ape"]["rmse"]
+            self.rpe = self.eval["rpe"]["trans"]["rmse"] if self.eval["rpe"]["pairs"] else None
+        self.failure = self._failure()
+
+    def _failure(self):
+        s = self.summary
+        if s is None:
+            return f"crashed (exit {self.exit}, see {self.out}/run.log)"
+        if s["initializations"] == 0:
+            return "never initialized"
+        if s["resets"] > 0:
+            return f"{s['resets']} reset(s)"
+        if self.eval is None or self.ate is None:
+            return "no evaluated pose"
+        gt = stamp_span(os.path.join(self.dataset, "mav0/state_groundtruth_estimate0/data.csv"),
+                        True)
+        est = stamp_span(os.path.join(self.out, "trajectory.tum"), False)
+        if gt and est and gt[1] > gt[0]:
+            coverage = (est[1] - est[0]) / (gt[1] - gt[0])
+            if coverage < MIN_COVERAGE:
+                return f"poses cover {100 * coverage:.0f} % of the flight (late initialization)"
+        if self.ate > MAX_ATE_M:
+            return f"diverged (ATE {self.ate:.2f} m)"
+        return None
+
+    def label(self):
+        return f"{self.scenario} {self.variant} seed {self.seed}"
+
+
+def mean_std(values):
+    if not values:
+        return None, None
+    m = sum(values) / len(values)
+    if len(values) < 2:
+        return m, None
+    return m, math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1))
+
+
+def cell(runs, metric, digits=3):
+    """'mean ± std' over the runs that did not fail, with the failure count; 'x' if all failed."""
+    if not runs:
+        return "not run"
+    ok = [getattr(r, metric) for r in runs if r.failure is None and getattr(r, metric) is not None]
+    failed = sum(r.failure is not None for r in runs)
+    m, s = mean_std(ok)
+    if m is None:
+        return f"x ({failed}/{len(runs)})" if failed else "n/a"
+    text = f"{m:.{digits}f}" + (f" ± {s:.{digits}f}" if s is not None else "")
+    return text + (f" (x {failed}/{len(runs)})" if failed else "")
+
+
+def index(runs):
+    by = {}
+    for r in runs:
+        by.setdefault((r.scenario, r.variant), []).append(r)
+    return by
+
+
+def header_lines(metas):
+    first = next(iter(metas.values()))
+    lines = [
+        f"Machine: {first['nproc']} cores ({first['cpu']}), {first['memory']}, {first['os']}; "
+        f"vinsm built {first['build']}.",
+        "",
+        "| stage | date | commit | command | seeds | duration | load start / end | stage wall |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in metas.items():
+        seeds = m["euroc_seeds"] if name == "euroc" else m["seeds"]
+        if name == "timing":
+            seeds = seeds.split()[0]
+        lines.append(
+            f"| {name} | {m['date']} | `{m['commit']}` | `{m['command']}` | {seeds} | "
+            f"{m['duration']} | {m['load']} / {m.get('load_end', '?')} | "
+            f"{float(m.get('stage_wall_s', 'nan')):.0f} s |")
+    return lines
+
+
+TABLE1_SCENARIOS = ("failure_recovery", "wall_inspection", "mixed_types", "vent_pipe")
+TABLE1_COLUMNS = ("multiple cameras (proposed)", "multiple, without feature allocation",
+                  "front only", "top only", "down only")
+
+
+def table1_rows(by, priority_off):
+    rows = []
+    for sc in TABLE1_SCENARIOS:
+        if priority_off:
+            variants = ("multi_noprio", "multi_noalloc_noprio", "front", "top", "down")
+        else:
+            variants = ("multi", "multi_noalloc", "front", "top", "down")
+        rows.append((sc + (", priority off" if priority_off else ""),
+                     [by.get((sc, v), []) for v in variants]))
+    return rows
+
+
+def table1(runs, meta):
+    by = index(runs)
+    out = []
+    for metric, title in (("ate", "ATE (m, RMSE after posyaw alignment)"),
+                          ("rpe", f"RPE (m, translation RMSE over {meta['rpe_delta']} m of path, "
+                                  "all pairs)")):
+        out += [f"**{title}**", "", "| scenario | " + " | ".join(TABLE1_COLUMNS) + " |",
+                "|---" * (len(TABLE1_COLUMNS) + 1) + "|"]
+        for priority_off in (False, True):
+            for name, cells in table1_rows(by, priority_off):
+                texts = [cell(c, metric) for c in cells]
+                if priority_off:
+                    texts[2:] = [t + " †" for t in texts[2:]]
+                out.append(f"| {name} | " + " | ".join(texts) + " |")
+        out.append("")
+    out += [
+        "† One camera: frame priority compares cameras, so it never drops a frame of a "
+        "single camera; these cells repeat the priority-on single-camera runs.",
+        "",
+    ]
+    return out
+
+
+def not_better(runs):
+    """Cells where a baseline's mean ATE is below the proposed method's (same priority)."""
+    by = index(runs)
+    notes = []
+    for priority_off in (False, True):
+        for name, cells in table1_rows(by, priority_off):
+            ok = [[r.ate for r in c if r.failure is None] for c in cells]
+            if not ok[0]:
+                notes.append(f"{name}: the proposed configuration failed on every seed")
+                continue
+            proposed = sum(ok[0]) / len(ok[0])
+            for col, values in zip(TABLE1_COLUMNS[1:], ok[1:]):
+                if values and sum(values) / len(values) < proposed:
+                    notes.append(f"{name}: {col} {sum(values) / len(values):.3f} m < proposed "
+                                 f"{proposed:.3f} m ({len(values)} of its runs succeeded)")
+    return notes
+
+
+def euroc(runs, meta):
+    by = index(runs)
+    variants = ("euroc_stereo", "euroc_async", "euroc_3cam")
+    seqs = sorted({r.scenario for r in runs})
+    out = [
+        f"ATE (m, posyaw) and RPE (m over {meta['rpe_delta']} m, all pairs), mean ± std over "
+        f"seeds {meta['euroc_seeds']}; each rig with its preset's estimator.yaml, unchanged "
+        "across sequences.",
+        "",
+        "| sequence | path | " + " | ".join(f"{v} ATE | {v} RPE" for v in variants) + " |",
+        "|---" * (2 + 2 * len(variants)) + "|",
+    ]
+    for seq in seqs:
+        any_run = next(r for r in runs if r.scenario == seq)
+        length = path_length(
+            os.path.join(any_run.dataset, "mav0/state_groundtruth_estimate0/data.csv"))
+        texts = []
+        for v in variants:
+            texts += [cell(by.get((seq, v), []), "ate"), cell(by.get((seq, v), []), "rpe")]
+        out.append(f"| {seq} | {length:.1f} m | " + " | ".join(texts) + " |")
+    out.append("")
+    return out
+
+
+def fmt3(q, digits=1):
+    return f"{q['mean']:.{digits}f} / {q['p95']:.{digits}f} / {q['max']:.{digits}f}"
+
+
+def timing(runs):
+    out = [
+        "Sequential runs (`vinsm run`, deterministic, no wall-clock solver budget). Times in ms "
+        "as mean / p95 / max; front end per frame of each camera; back end per frame = "
+        "`solver_ms` (window update: triangulation, Ceres, outlier rejection, marginalization).",
+        "",
+        "| cameras | FN | front end per camera | coordinator | back end per frame | "
+        "Ceres solve | iterations mean / max | marginalization | real-time factor | CPU use | "
+        "peak RSS | ATE |",
+        "|---" * 12 + "|",
+    ]
+    rt_runs = []
+    for r in runs:
+        kind, cams, fn = r.variant.split(":")
+        if kind == "rt":
+            rt_runs.append((r, cams, fn))
+            continue
+        s = r.summary
+        if s is None:
+            out.append(f"| {cams} | {fn} | " + " | ".join(["crashed"] * 10) + " |")
+            continue
+        t = s["timing"]
+        fe = "; ".join(f"{cid} {fmt3(c['frontend_ms'])}" for cid, c in s["cameras"].items())
+        it = t["solver_iterations"]
+        ate = f"{r.ate:.3f}" if r.ate is not None else "n/a"
+        if r.failure:
+            ate += f" (x: {r.failure})"
+        out.append(
+            f"| {cams} | {fn} | {fe} | {fmt3(t['coordinator_ms'], 3)} | {fmt3(s['solver_ms'])} | "
+            f"{fmt3(t['ceres_ms'])} | {it['mean']:.1f} / {it['max']} | "
+            f"{fmt3(t['marginalization_ms'])} | {t['real_time_factor']:.2f}x | "
+            f"{t['cpu_use']:.2f} | {t['peak_rss_mb']:.0f} MB | {ate} |")
+    out.append("")
+    for r, cams, fn in rt_runs:
+        s = r.summary
+        out.append(f"Real time (`--realtime`, {cams}, FN {fn}, data at sensor rate):")
+        out.append("")
+        if s is None:
+            out += [f"crashed (exit {r.exit}, see {r.out}/run.log)", ""]
+            continue
+        t = s["timing"]
+        lat = s["imu_latency_ms"]
+        cams_rows = [
+            f"{cid}: {c['frames_received']} tracked, {c['dropped_overload_frontend']} + "
+            f"{c['dropped_overload_backend']} dropped for overload (front end + back end), "
+            f"{c['frames_dropped']} by priority, front end {fmt3(c['frontend_ms'])} ms"
+            for cid, c in s["cameras"].items()]
+        ate = f"{r.ate:.3f} m" if r.ate is not None else "n/a"
+        if r.failure:
+            ate += f" (x: {r.failure})"
+        out += [f"- {row}" for row in cams_rows]
+        out += [
+            f"- IMU-rate output latency p50 / p99 / max: {lat['all']['p50']:.3f} / "
+            f"{lat['all']['p99']:.3f} / {lat['all']['max']:.3f} ms ({lat['all']['samples']} "
+            f"samples); during solves p99 / max {lat['during_solve']['p99']:.3f} / "
+            f"{lat['during_solve']['max']:.3f} ms; IMU thread {s['imu_thread_scheduling']}",
+            f"- back end {fmt3(s['solver_ms'])} ms per frame, busy {s['backend_busy_s']:.1f} s "
+            f"of {s['wall_s']:.1f} s; Ceres iterations mean {t['solver_iterations']['mean']:.1f}, "
+            f"max {t['solver_iterations']['max']}; CPU use {t['cpu_use']:.2f}; peak RSS "
+            f"{t['peak_rss_mb']:.0f} MB; ATE {ate}",
+            "",
+        ]
+    return out
+
+
+def failures(runs):
+    failed = [r for r in runs if r.failure]
+    if not failed:
+        return ["No run failed.", ""]
+    return ["Failed runs:", ""] + [f"- {r.label()}: {r.failure}" for r in failed] + [""]
+
+
+def run_times(runs_by_stage):
+    out = ["| stage | runs | estimator + eval wall per run: mean / max | renders (cached or new) |",
+           "|---|---|---|---|"]
+    for stage, runs in runs_by_stage.items():
+        walls = [r.wall_s for r in runs]
+        renders = []
+        for d in sorted({r.dataset for r in runs}):
+            try:
+                with open(os.path.join(d, ".render_s")) as f:
+                    renders.append(float(f.read()))
+            except (OSError, ValueError):
+                pass
+        rtext = (f"{len(renders)} datasets, {sum(renders):.0f} s when rendered "
+                 f"(max {max(renders):.0f} s)") if renders else "none"
+        out.append(f"| {stage} | {len(runs)} | {sum(walls) / len(walls):.1f} / {max(walls):.1f} s "
+                   f"| {rtext} |")
+    return out + [""]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", required=True, help="benchmark.sh's WORK folder")
+    ap.add_argument("--out", required=True, help="markdown file to write")
+    ap.add_argument("--doc", help="also replace the bench:begin/end block of this file")
+    args = ap.parse_args()
+
+    metas, runs = {}, {}
+    for stage in STAGES:
+        meta_path = os.path.join(args.work, f"meta_{stage}.txt")
+        manifest = os.path.join(args.work, f"manifest_{stage}.tsv")
+        if not (os.path.exists(meta_path) and os.path.exists(manifest)):
+            continue
+        metas[stage] = read_meta(meta_path)
+        with open(manifest, newline="") as f:
+            runs[stage] = [Run(row) for row in csv.DictReader(f, delimiter="\t")]
+    if not metas:
+        sys.exit(f"bench_table.py: no stage results in {args.work}")
+
+    md = [BEGIN, "<!-- generated by scripts/benchmark.sh (scripts/bench_table.py); do not edit -->",
+          ""]
+    md += header_lines(metas)
+    md += ["", f"A run fails (x) when it never initializes, resets, has no evaluated pose, "
+           f"covers less than {MIN_COVERAGE:.0%} of the flight or has an ATE above {MAX_ATE_M} m; "
+           "cells give mean ± sample std over the runs that did not fail and (x k/n) the failed "
+           "ones.", ""]
+    if "table1" in runs:
+        md += ["### Accuracy on the paper's scenarios", ""]
+        md += table1(runs["table1"], metas["table1"])
+        notes = not_better(runs["table1"])
+        md += ["Where a baseline's mean ATE is below the proposed configuration's:", ""]
+        md += [f"- {n}" for n in notes] if notes else ["- nowhere"]
+        md += [""] + failures(runs["table1"])
+    if "euroc" in runs:
+        md += ["### Real motion (EuRoC IMU and ground truth, rendered images)", ""]
+        md += euroc(runs["euroc"], metas["euroc"]) + failures(runs["euroc"])
+    if "timing" in runs:
+        md += ["### Timing and resources (timing_3cam, 640x480, 20 Hz per camera)", ""]
+        md += timing(runs["timing"])
+    md += ["### Run times of this benchmark", ""] + run_times(runs)
+    md.append(END)
+    text = "\n".join(md) + "\n"
+    with open(args.out, "w") as f:
+        f.write(text)
+
+    if args.doc:
+        with open(args.doc) as f:
+            doc = f.read()
+        begin, end = doc.find(BEGIN), doc.find(END)
+        if begin < 0 or end < begin:
+            sys.exit(f"bench_table.py: {args.doc} has no {BEGIN} ... {END} block; "
+                     f"paste {args.out} by hand")
+        with open(args.doc, "w") as f:
+            f.write(doc[:begin] + text.rstrip("\n") + doc[end + len(END):])
+
+
+if __name__ == "__main__":
+    main()
