@@ -190,15 +190,14 @@ TEST(VioEndToEnd, OnlineCalibrationConvergesOnTheCalibrationFlight) {
   }
 }
 
-// Every camera unplugged for 2 s mid-flight, then back (issue 6): the estimate recovers.
-TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
-  const std::string dir = testing::MakeTempDir("vio_all_cameras_lost");
+// ci_flight (24 s) with every camera switched `off` at t_off and `on` again at t_on (scripted
+// simulator faults), run sequentially. The dataset stays in `dir` for the ground truth.
+RunResult RunCiFlightWithAllCamerasOff(const std::string& dir, sim::FaultKind off,
+                                       sim::FaultKind on, double t_off, double t_on) {
   sim::Scenario scenario = sim::LoadScenario("ci_flight");
-  constexpr double kLost = 14.0;
-  constexpr double kBack = 16.0;
   for (int m = 0; m < static_cast<int>(scenario.rig.modules.size()); ++m) {
-    scenario.faults.push_back({kLost, m, sim::FaultKind::kUnplug});
-    scenario.faults.push_back({kBack, m, sim::FaultKind::kPlug});
+    scenario.faults.push_back({t_off, m, off});
+    scenario.faults.push_back({t_on, m, on});
   }
   std::stable_sort(scenario.faults.begin(), scenario.faults.end(),
                    [](const sim::FaultEvent& a, const sim::FaultEvent& b) { return a.t < b.t; });
@@ -210,7 +209,16 @@ TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
   const RigConfig rig = ResolveRigForDataset(dir, "");
   const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
   auto source = OpenAslDataset(dir, rig);
-  const RunResult result = RunVio(source.get(), rig, config);
+  return RunVio(source.get(), rig, config);
+}
+
+// Every camera unplugged for 2 s mid-flight, then back (issue 6): the estimate recovers.
+TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
+  const std::string dir = testing::MakeTempDir("vio_all_cameras_lost");
+  constexpr double kLost = 14.0;
+  constexpr double kBack = 16.0;
+  const RunResult result = RunCiFlightWithAllCamerasOff(dir, sim::FaultKind::kUnplug,
+                                                        sim::FaultKind::kPlug, kLost, kBack);
   ASSERT_FALSE(result.trajectory.empty());
   const Trajectory gt = GroundTruthTrajectory(dir);
   const double t0 = gt.front().t;
@@ -233,24 +241,10 @@ TEST(VioEndToEnd, AllCamerasLostForTwoSecondsRecover) {
 // second part metres away).
 TEST(VioEndToEnd, ResetWhileCamerasAreCoveredContinuesInTheSameWorldFrame) {
   const std::string dir = testing::MakeTempDir("vio_all_cameras_covered");
-  sim::Scenario scenario = sim::LoadScenario("ci_flight");
   constexpr double kCovered = 14.0;
   constexpr double kUncovered = 17.0;
-  for (int m = 0; m < static_cast<int>(scenario.rig.modules.size()); ++m) {
-    scenario.faults.push_back({kCovered, m, sim::FaultKind::kCover});
-    scenario.faults.push_back({kUncovered, m, sim::FaultKind::kUncover});
-  }
-  std::stable_sort(scenario.faults.begin(), scenario.faults.end(),
-                   [](const sim::FaultEvent& a, const sim::FaultEvent& b) { return a.t < b.t; });
-  sim::SimOptions sim_options;
-  sim_options.out_dir = dir;
-  sim_options.overwrite = true;
-  sim_options.duration_s = 24.0;
-  sim::RunSimulation(scenario, sim_options);
-  const RigConfig rig = ResolveRigForDataset(dir, "");
-  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
-  auto source = OpenAslDataset(dir, rig);
-  const RunResult result = RunVio(source.get(), rig, config);
+  const RunResult result = RunCiFlightWithAllCamerasOff(
+      dir, sim::FaultKind::kCover, sim::FaultKind::kUncover, kCovered, kUncovered);
   EXPECT_EQ(result.backend.resets, 1);
   EXPECT_EQ(result.backend.initializations, 2);
 
