@@ -65,10 +65,16 @@ fi
 # instrumentation (std::regex in libstdc++), so this build does not use -Werror.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:check_initialization_order=1:strict_init_order=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+# Eigen stops trusting glibc's 16-byte malloc alignment under ASan (__SANITIZE_ADDRESS__) and
+# frees with its own aligned allocator, while Debian's Ceres, built without ASan, allocates
+# with plain malloc: an Eigen matrix Ceres allocates and the test frees (GradientChecker's
+# ProbeResults) is a heap-buffer-overflow report. Restoring the assumption keeps both sides on
+# one allocator; it holds on glibc x86-64 without AVX alignment (EIGEN_MAX_ALIGN_BYTES 16).
+asan_eigen="-DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 if has_stage asan; then
   phase asan-configure cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-    -DCMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized" \
+    -DCMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized $asan_eigen" \
     -DVINSM_SANITIZE=address,undefined -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF \
     -DVINSM_WITH_ROS=OFF
   phase asan-build cmake --build "$asan_dir" -j "$jobs"
