@@ -6,9 +6,8 @@
 //   bench_soak run|stream DATASET_DIR OUT.csv [SAMPLE_S (10)]
 //
 // run: RunVio, as `vinsm run` does; it returns every pose, state and IMU-rate row, so its memory
-// grows with the run by design. stream: the same stages driven here in RunVio's order (input
-// guard, SequentialFrontend, Estimator, IMU-rate propagation re-based on every estimate), with
-// the outputs consumed instead of kept, as a deployment streams them.
+// grows with the run by design. stream: RunVio with RunOptions::keep_rows off and the outputs
+// streamed to callbacks, as a deployment consumes them.
 //
 // CSV columns: sensor_s (since the first estimate), wall_s, rss_mb, hwm_mb (peak), the
 // estimator's window_frames, features, imu_samples and pending_frames, frames_processed.
@@ -16,13 +15,11 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <deque>
 #include <exception>
 #include <fstream>
 #include <iostream>
 #include <string>
 #include <utility>
-#include <variant>
 #include <vector>
 
 #include <fmt/format.h>
@@ -32,11 +29,8 @@
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/eval/evaluate.h"
-#include "vinsm/imu/imu_propagator.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/trajectory.h"
-#include "vinsm/pipeline/frontend_stage.h"
-#include "vinsm/pipeline/input_guard.h"
 #include "vinsm/pipeline/vio_runner.h"
 
 namespace {
@@ -110,44 +104,23 @@ Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig
   return out;
 }
 
-// RunVio's loop for all modules, keeping only the camera-rate poses (for the ATE, 64 B per
-// frame) and the latest IMU-rate state.
+// RunVio with keep_rows off: the outputs are streamed to callbacks, of which only the
+// camera-rate poses are kept (for the ATE, 64 B per frame).
 Outcome StreamMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
                    const vinsm::EstimatorConfig& config, Sampler* sampler) {
-  const auto start = std::chrono::steady_clock::now();
   Outcome out;
-  vinsm::SequentialFrontend frontend(rig, config);
-  vinsm::backend::Estimator estimator(rig, config);
-  vinsm::ImuPropagator propagator(vinsm::GravityW(rig.imu.gravity_magnitude));
-  std::deque<vinsm::ImuSample> recent;  // RunVio's re-basing buffer
-  bool propagating = false;
-  estimator.SetOutputCallback([&](const vinsm::backend::FrameEstimate& e) {
+  vinsm::RunOptions options;
+  options.keep_rows = false;
+  options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
+  options.on_estimate = [&](const vinsm::backend::FrameEstimate& e) {
     out.trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
-    if (propagator.Rebase(e.state, e.t_ns, recent)) propagating = true;
-  });
-  vinsm::InputGuard guard(source, rig);
-  while (auto m = guard.Next()) {
-    if (const auto* imu = std::get_if<vinsm::ImuSample>(&*m)) {
-      recent.push_back(*imu);
-      if (recent.size() > 2000) recent.pop_front();
-      estimator.AddImu(*imu);
-      if (propagating) {
-        propagator.Propagate(*imu);
-        ++out.imu_rate_rows;
-      }
-      continue;
-    }
-    const vinsm::TrackedFrame tf = frontend.Process(std::get<vinsm::CameraFrame>(*m));
-    estimator.AddFrame(tf.measurement, tf.decision);
-    const auto [oldest, newest] = estimator.WindowSpan();
-    frontend.coordinator().SetWindowSpan(oldest, newest);
-    sampler->AfterFrame(estimator);
-  }
-  estimator.Finish();
-  out.backend = estimator.stats();
-  out.guard_warnings = guard.diagnostics().Total();
+  };
+  options.on_imu_rate = [&](const vinsm::StampedPose&) { ++out.imu_rate_rows; };
+  const vinsm::RunResult r = vinsm::RunVio(source, rig, config, options);
+  out.backend = r.backend;
+  out.guard_warnings = r.input.Total();
+  out.wall_s = r.wall_s;
   out.kept_bytes = out.trajectory.capacity() * sizeof(vinsm::StampedPose);
-  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
 

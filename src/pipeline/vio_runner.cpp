@@ -56,8 +56,11 @@ class SequentialBackend {
     ValidateAgainstRig(config, static_cast<int>(result->rig.modules.size()));
     for (const ModuleCalib& m : result->rig.modules) result->modules.push_back({m.id});
     estimator_.SetOutputCallback([this](const backend::FrameEstimate& e) {
-      result_->trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
-      result_->states.push_back(e);
+      if (options_.keep_rows) {
+        result_->trajectory.push_back({NsToSec(e.t_ns), Pose3(e.state.q, e.state.p)});
+        result_->states.push_back(e);
+      }
+      if (options_.on_estimate) options_.on_estimate(e);
       if (propagator_.Rebase(e.state, e.t_ns, recent_)) propagating_ = true;
     });
   }
@@ -69,7 +72,9 @@ class SequentialBackend {
     if (propagating_) {
       // A no-op when a new estimate has just re-based the propagator through this sample.
       const ImuState& s = propagator_.Propagate(sample);
-      result_->imu_rate.push_back({NsToSec(sample.t_ns), Pose3(s.q, s.p)});
+      const StampedPose row{NsToSec(sample.t_ns), Pose3(s.q, s.p)};
+      if (options_.keep_rows) result_->imu_rate.push_back(row);
+      if (options_.on_imu_rate) options_.on_imu_rate(row);
     }
   }
 
@@ -156,8 +161,10 @@ RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const Estimato
     }
     frame.module = to_selected[frame.module];
     const TrackedFrame tf = frontend.Process(frame);
-    result.modules[frame.module].frontend_ms.push_back(tf.track_ms);
-    result.modules[frame.module].coordinator_ms.push_back(tf.coordinator_ms);
+    if (options.keep_rows) {
+      result.modules[frame.module].frontend_ms.push_back(tf.track_ms);
+      result.modules[frame.module].coordinator_ms.push_back(tf.coordinator_ms);
+    }
     backend.AddFrame(tf.measurement, tf.decision, &frontend.coordinator());
   }
   backend.Finish();
@@ -208,9 +215,11 @@ RunResult RunVioOnTracks(MeasurementSource* imu, const std::vector<FrameMeasurem
     const auto decide = std::chrono::steady_clock::now();
     m.budget = coordinator.Budget(m.module);
     const FrameDecision decision = coordinator.OnFrame(m);
-    result.modules[m.module].coordinator_ms.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decide)
-            .count());
+    if (options.keep_rows) {
+      result.modules[m.module].coordinator_ms.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decide)
+              .count());
+    }
     backend.AddFrame(m, decision, &coordinator);
   }
   feed_imu(std::numeric_limits<std::int64_t>::max());

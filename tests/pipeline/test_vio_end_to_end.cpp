@@ -121,6 +121,47 @@ TEST(VioEndToEnd, CiFlightMeetsAteBoundThatImuOnlyMisses) {
             << ate_imu_only << " m\n";
 }
 
+// keep_rows off (long and live runs): RunResult keeps no rows, the callbacks get exactly the
+// rows a normal run returns, in order.
+TEST(VioEndToEnd, StreamedOutputsEqualTheKeptRows) {
+  const std::string dir = testing::MakeTempDir("vio_ci_flight_stream");
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim_options.duration_s = 8.0;
+  sim::RunSimulation(sim::LoadScenario("ci_flight"), sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  auto kept_source = OpenAslDataset(dir, rig);
+  const RunResult kept = RunVio(kept_source.get(), rig, config);
+  ASSERT_GT(kept.trajectory.size(), 50u);
+
+  std::vector<backend::FrameEstimate> estimates;
+  Trajectory imu_rate;
+  RunOptions options;
+  options.keep_rows = false;
+  options.on_estimate = [&](const backend::FrameEstimate& e) { estimates.push_back(e); };
+  options.on_imu_rate = [&](const StampedPose& p) { imu_rate.push_back(p); };
+  auto streamed_source = OpenAslDataset(dir, rig);
+  const RunResult streamed = RunVio(streamed_source.get(), rig, config, options);
+  EXPECT_TRUE(streamed.trajectory.empty());
+  EXPECT_TRUE(streamed.states.empty());
+  EXPECT_TRUE(streamed.imu_rate.empty());
+  EXPECT_TRUE(streamed.modules.front().frontend_ms.empty());
+  EXPECT_EQ(streamed.modules.front().frames_received, kept.modules.front().frames_received);
+  ASSERT_EQ(estimates.size(), kept.states.size());
+  for (std::size_t k = 0; k < estimates.size(); ++k) {
+    ASSERT_EQ(estimates[k].t_ns, kept.states[k].t_ns) << "row " << k;
+    ASSERT_EQ(estimates[k].state.p, kept.states[k].state.p) << "row " << k;
+    ASSERT_EQ(estimates[k].state.q.coeffs(), kept.states[k].state.q.coeffs()) << "row " << k;
+  }
+  ASSERT_EQ(imu_rate.size(), kept.imu_rate.size());
+  for (std::size_t k = 0; k < imu_rate.size(); ++k) {
+    ASSERT_EQ(imu_rate[k].t, kept.imu_rate[k].t) << "row " << k;
+    ASSERT_EQ(imu_rate[k].T_w_b.p, kept.imu_rate[k].T_w_b.p) << "row " << k;
+  }
+}
+
 // The same flight with only the monocular front camera: visual SfM + scaled alignment
 // (measured: initialized during take-off at 2.25 s, ATE 0.079 m).
 TEST(VioEndToEnd, CiFlightMonocularCameraAloneInitializesAndTracks) {

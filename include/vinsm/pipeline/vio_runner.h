@@ -45,6 +45,14 @@ struct RunOptions {
   /// Called once per frame of a selected module, after the coordinator's decision, in decision
   /// order. In real time it runs on a front-end thread under the coordinator mutex: keep it quick.
   std::function<void(const FrameRecord&)> on_frame;
+  /// Sequential drivers (RunVio, RunVioOnTracks): called with every camera-rate estimate and
+  /// every IMU-rate row as they are made, so a long or live run can stream its outputs.
+  std::function<void(const backend::FrameEstimate&)> on_estimate;
+  std::function<void(const StampedPose&)> on_imu_rate;
+  /// Sequential drivers: false leaves RunResult's per-row outputs (trajectory, states,
+  /// imu_rate, per-frame front-end and coordinator times) empty, so memory does not grow with
+  /// the run length (docs/BENCHMARKS.md, "Soak"); counters and calibration are still filled.
+  bool keep_rows = true;
 };
 
 struct RunResult {
