@@ -111,7 +111,9 @@ class Run:
         if gt and est and gt[1] > gt[0]:
             coverage = (est[1] - est[0]) / (gt[1] - gt[0])
             if coverage < MIN_COVERAGE:
-                return f"poses cover {100 * coverage:.0f} % of the flight (late initialization)"
+                span = gt[1] - gt[0]
+                return (f"poses cover {100 * coverage:.0f} % of the flight (from "
+                        f"{est[0] - gt[0]:.1f} s to {est[1] - gt[0]:.1f} s of {span:.1f} s)")
         if self.ate > MAX_ATE_M:
             return f"diverged (ATE {self.ate:.2f} m)"
         return None
