@@ -98,4 +98,4 @@ estimator:
   coordinator:
     total_features: 300    # FN shared by the three modules, as the synthetic 3-camera presets
   backend:
-    imu_noise_scale: 40    # real EuRoC IMU in flight: see docs/BACKEND.md
+    imu_noise_scale: 10    # real EuRoC IMU; monocular rigs need the IMU for scale: docs/BACKEND.md
