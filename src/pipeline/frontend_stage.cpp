@@ -38,11 +38,11 @@ TrackedFrame SequentialFrontend::Process(const CameraFrame& frame) {
   const auto start = std::chrono::steady_clock::now();
   out.measurement = trackers_[frame.module]->Process(frame, coordinator_.Budget(frame.module),
                                                      coordinator_.ProbeCount());
-  const auto tracked = std::chrono::steady_clock::now();
+  out.track_ms = MsSince(start);
+  const auto decide = std::chrono::steady_clock::now();
   out.decision = coordinator_.OnFrame(out.measurement);
   out.budgets = coordinator_.Budgets();
-  out.track_ms = std::chrono::duration<double, std::milli>(tracked - start).count();
-  out.coordinator_ms = MsSince(tracked);
+  out.coordinator_ms = MsSince(decide);
   return out;
 }
 

@@ -281,20 +281,13 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
       result.rig, config,
       [&](TrackedFrame&& tf) {
         const FrameMeasurement& m = tf.measurement;
-        if (options.on_frame) {
-          options.on_frame({m.t_ns, m.module, m.budget, m.tracked,
-                            static_cast<int>(m.features.size()), tf.decision.action});
-        }
-        ModuleRunStats& s = result.modules[tf.measurement.module];
-        ++s.frames_received;
-        s.features_sum += static_cast<double>(tf.measurement.features.size());
+        if (options.on_frame) options.on_frame(FrameRecord::Of(m, tf.decision.action));
+        ModuleRunStats& s = result.modules[m.module];
+        s.Count(m, tf.decision.action);
         s.frontend_ms.push_back(tf.track_ms);
         s.coordinator_ms.push_back(tf.coordinator_ms);
-        if (tf.decision.action == FrameAction::kDrop) {
-          ++s.frames_dropped;
-          return;  // the estimator ignores it, as in the sequential driver
-        }
-        ++s.frames_forwarded;
+        // A dropped frame is counted but the estimator ignores it, as in the sequential driver.
+        if (tf.decision.action == FrameAction::kDrop) return;
         std::optional<TrackedFrame> evicted;
         backend_frames.PushOrDropOldest(std::move(tf), &evicted);
         if (evicted) ++rt.modules[evicted->measurement.module].dropped_overload_backend;

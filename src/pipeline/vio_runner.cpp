@@ -80,18 +80,8 @@ class SequentialBackend {
 
   void AddFrame(const FrameMeasurement& m, const FrameDecision& decision,
                 Coordinator* coordinator) {
-    if (options_.on_frame) {
-      options_.on_frame({m.t_ns, m.module, m.budget, m.tracked, static_cast<int>(m.features.size()),
-                         decision.action});
-    }
-    ModuleRunStats& s = result_->modules[m.module];
-    ++s.frames_received;
-    s.features_sum += static_cast<double>(m.features.size());
-    if (decision.action == FrameAction::kDrop) {
-      ++s.frames_dropped;
-    } else {
-      ++s.frames_forwarded;
-    }
+    if (options_.on_frame) options_.on_frame(FrameRecord::Of(m, decision.action));
+    result_->modules[m.module].Count(m, decision.action);
     estimator_.AddFrame(m, decision);
     const auto [oldest, newest] = estimator_.WindowSpan();
     coordinator->SetWindowSpan(oldest, newest);
@@ -116,6 +106,20 @@ class SequentialBackend {
 };
 
 }  // namespace
+
+void ModuleRunStats::Count(const FrameMeasurement& m, FrameAction action) {
+  ++frames_received;
+  features_sum += static_cast<double>(m.features.size());
+  if (action == FrameAction::kDrop) {
+    ++frames_dropped;
+  } else {
+    ++frames_forwarded;
+  }
+}
+
+FrameRecord FrameRecord::Of(const FrameMeasurement& m, FrameAction action) {
+  return {m.t_ns, m.module, m.budget, m.tracked, static_cast<int>(m.features.size()), action};
+}
 
 RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras) {
   RigConfig out = rig;

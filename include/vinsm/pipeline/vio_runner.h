@@ -25,6 +25,8 @@ struct ModuleRunStats {
   std::vector<double> frontend_ms{};     ///< front-end wall time of every received frame
   std::vector<double> coordinator_ms{};  ///< coordinator decision time of every received frame
   double MeanFeatures() const { return frames_received ? features_sum / frames_received : 0.0; }
+  /// Counts one received frame of this module and the coordinator's decision on it.
+  void Count(const FrameMeasurement& m, FrameAction action);
 };
 
 /// One camera frame as the coordinator handled it (`vinsm run`'s frames.csv).
@@ -35,6 +37,7 @@ struct FrameRecord {
   int tracked = 0;        ///< tfn_i: features tracked from the module's previous frame
   int features = 0;       ///< features in the measurement (tracked + newly detected)
   FrameAction action = FrameAction::kInsert;
+  static FrameRecord Of(const FrameMeasurement& m, FrameAction action);
 };
 
 struct RunOptions {
