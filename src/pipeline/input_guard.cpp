@@ -79,16 +79,21 @@ InputGuard::InputGuard(MeasurementSource* source, const RigConfig& rig,
     : source_(source), rig_(rig), options_(options), modules_(rig.modules.size()) {}
 
 std::optional<Measurement> InputGuard::Next() {
+  if (!source_) return std::nullopt;
   while (std::optional<Measurement> m = source_->Next()) {
-    const bool accepted = std::holds_alternative<ImuSample>(*m)
-                              ? AcceptImu(std::get<ImuSample>(*m))
-                              : AcceptFrame(&std::get<CameraFrame>(*m));
-    if (!accepted) continue;
-    const std::int64_t t_ns = MeasurementTime(*m);
-    if (!newest_ns_ || t_ns > *newest_ns_) newest_ns_ = t_ns;
-    return m;
+    if (Admit(&*m)) return m;
   }
   return std::nullopt;
+}
+
+bool InputGuard::Admit(Measurement* m) {
+  const bool accepted = std::holds_alternative<ImuSample>(*m)
+                            ? AcceptImu(std::get<ImuSample>(*m))
+                            : AcceptFrame(&std::get<CameraFrame>(*m));
+  if (!accepted) return false;
+  const std::int64_t t_ns = MeasurementTime(*m);
+  if (!newest_ns_ || t_ns > *newest_ns_) newest_ns_ = t_ns;
+  return true;
 }
 
 bool InputGuard::AcceptImu(const ImuSample& s) {

@@ -681,6 +681,32 @@ TEST(InputGuard, CountsEveryInjectedKind) {
   }
 }
 
+// The ROS node pushes its released stream through Admit: every kind is dropped, passed and
+// counted exactly as when the guard pulls the same stream.
+TEST(InputGuard, AdmitOnPushedInputEqualsNextOnPulledInput) {
+  for (const GuardCase& c : GuardCases()) {
+    FaultInjectionOptions o;
+    o.start_s = 1.0;
+    o.stop_s = 17.0;
+    c.enable(&o);
+    FaultInjectingSource pulled_source(std::make_unique<VectorSource>(SyntheticStream(20.0)), o);
+    InputGuard pulled(&pulled_source, TestRig());
+    const std::vector<Measurement> expected = Drain(&pulled);
+    FaultInjectingSource pushed_source(std::make_unique<VectorSource>(SyntheticStream(20.0)), o);
+    InputGuard pushed(nullptr, TestRig());
+    EXPECT_FALSE(pushed.Next().has_value());
+    std::vector<std::int64_t> admitted;
+    for (Measurement m : Drain(&pushed_source)) {
+      if (pushed.Admit(&m)) admitted.push_back(MeasurementTime(m));
+    }
+    std::vector<std::int64_t> expected_stamps;
+    for (const Measurement& m : expected) expected_stamps.push_back(MeasurementTime(m));
+    EXPECT_EQ(admitted, expected_stamps) << ToString(c.kind);
+    EXPECT_EQ(pushed.diagnostics().Counts(), pulled.diagnostics().Counts()) << ToString(c.kind);
+    EXPECT_GT(pushed.diagnostics().Total(), 0u) << ToString(c.kind);
+  }
+}
+
 // ---- end to end: the simulated flight ----------------------------------------------------------
 
 // 10 s of ci_flight (three cameras: mono, stereo, RGB-D; rest, take-off, the first turn),

@@ -44,12 +44,17 @@ struct InputGuardOptions {
 /// diagnostics() holds only the guard's own warnings (the source keeps its own).
 class InputGuard : public MeasurementSource {
  public:
-  /// `source` must outlive the guard; `rig` is the dataset's rig (all modules).
+  /// `source` must outlive the guard; `rig` is the dataset's rig (all modules). A null source
+  /// makes a guard for pushed input (Admit); its Next() returns nothing.
   InputGuard(MeasurementSource* source, const RigConfig& rig,
              const InputGuardOptions& options = {});
 
   std::optional<Measurement> Next() override;
-  std::size_t SizeHint() const override { return source_->SizeHint(); }
+  std::size_t SizeHint() const override { return source_ ? source_->SizeHint() : 0; }
+
+  /// The checks of Next() on one measurement, for input that is pushed rather than pulled (the
+  /// ROS node, after its reorder buffer); call in stream order. False: drop it (counted).
+  bool Admit(Measurement* m);
 
  private:
   // A sensor's recent regular intervals: their median is its period (robust to drops and

@@ -276,6 +276,8 @@ void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageCons
 // ---- processing thread --------------------------------------------------------------------------
 
 void VinsmNode::ResetPipeline() {
+  guard_ = std::make_unique<InputGuard>(nullptr, rig_);
+  guard_logged_ = 0;
   frontend_ = std::make_unique<SequentialFrontend>(rig_, config_);
   estimator_ = std::make_unique<backend::Estimator>(rig_, config_);
   estimator_->SetOutputCallback([this](const backend::FrameEstimate& e) { OnEstimate(e); });
@@ -303,16 +305,19 @@ void VinsmNode::ProcessLoop() {
       const bool idle = std::chrono::steady_clock::now() - last_imu_wall_ >
                         std::chrono::duration<double>(params_.idle_flush_s);
       input_.Release(idle, &batch_);
-      LogDiagnostics();
+      LogNewWarnings(input_.diagnostics(), &diagnostics_logged_);
     }
-    for (Measurement& m : batch_) Process(m);
+    for (Measurement& m : batch_) {
+      if (guard_->Admit(&m)) Process(m);
+    }
+    LogNewWarnings(guard_->diagnostics(), &guard_logged_);
   }
 }
 
-void VinsmNode::LogDiagnostics() {
-  const auto& messages = input_.diagnostics().Messages();
-  for (; diagnostics_logged_ < messages.size(); ++diagnostics_logged_) {
-    ROS_WARN_STREAM("vinsm_node: " << messages[diagnostics_logged_]);
+void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged) {
+  const auto& messages = diagnostics.Messages();
+  for (; *logged < messages.size(); ++*logged) {
+    ROS_WARN_STREAM("vinsm_node: " << messages[*logged]);
   }
 }
 

@@ -26,6 +26,7 @@
 #include "vinsm/config/rig_config.h"
 #include "vinsm/imu/imu_propagator.h"
 #include "vinsm/pipeline/frontend_stage.h"
+#include "vinsm/pipeline/input_guard.h"
 
 namespace vinsm::ros_node {
 
@@ -91,7 +92,8 @@ class VinsmNode {
   void OnEstimate(const backend::FrameEstimate& e);
   void PublishTracks(const CameraFrame& frame, const TrackedFrame& tf);
   void KeepPoints(const TrackedFrame& tf);
-  void LogDiagnostics();
+  /// ROS_WARNs the messages of `diagnostics` after the first *logged, and counts them.
+  static void LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged);
 
   ros::NodeHandle nh_;
   ros::NodeHandle pnh_;
@@ -122,6 +124,10 @@ class VinsmNode {
   std::chrono::steady_clock::time_point last_imu_wall_;
 
   // Processing thread only.
+  // What RunVio's InputGuard checks beyond LiveInput (black, saturated images, depth holes,
+  // timing), on the released stream.
+  std::unique_ptr<InputGuard> guard_;
+  std::size_t guard_logged_ = 0;
   std::unique_ptr<SequentialFrontend> frontend_;
   std::unique_ptr<backend::Estimator> estimator_;
   std::deque<FramePoints> points_;
