@@ -36,7 +36,7 @@ if(VINSM_WERROR)
   target_compile_options(vinsm_warnings INTERFACE -Werror)
 endif()
 if(VINSM_SANITIZE)
-  add_compile_options(-fsanitize=${VINSM_SANITIZE} -fno-omit-frame-pointer -g)
+  add_compile_options(-fsanitize=${VINSM_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${VINSM_SANITIZE})
 endif()
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # README Quick start, command 2: installs dependencies, builds Release with warnings as errors,
 # runs every test through ctest, then the reliability stages of docs/RELIABILITY.md:
-#   asan  the unit and CI-sized end-to-end tests built with AddressSanitizer + UBSan (-O1, no
+#   asan  the unit and CI-sized end-to-end tests built with AddressSanitizer + UBSan (-O2, no
 #         recovery: any report fails the test)
 #   fuzz  every libFuzzer target in fuzz/ (clang), each for a bounded time from its seed corpus
 #   tsan  the tests labelled `tsan` from a ThreadSanitizer build (skipped when there are none)
@@ -10,7 +10,7 @@
 # Environment (defaults in brackets):
 #   VINSM_BUILD_DIR [build]  VINSM_ASAN_DIR [build-asan]  VINSM_FUZZ_DIR [build-fuzz]
 #   VINSM_TSAN_DIR [build-tsan]  VINSM_JOBS [nproc]
-#   VINSM_STAGES [release fuzz tsan]  stages to run, in this order (all: release asan fuzz tsan)
+#   VINSM_STAGES [release asan fuzz tsan]  stages to run, in this order
 #   VINSM_ASAN_EXCLUDE [see below]  ctest -E regex of tests too long for the sanitizer stage
 #   VINSM_FUZZ_SECONDS [30]  run time of each fuzz target
 #   VINSM_TSAN_TARGETS [auto]  targets built for the tsan stage; auto: every vinsm_add_test()
@@ -23,13 +23,12 @@ asan_dir=${VINSM_ASAN_DIR:-build-asan}
 fuzz_dir=${VINSM_FUZZ_DIR:-build-fuzz}
 tsan_dir=${VINSM_TSAN_DIR:-build-tsan}
 jobs=${VINSM_JOBS:-$(nproc)}
-# asan is opt-in until its CI time is measured on a quiet machine (issue 9):
-# VINSM_STAGES="release asan fuzz tsan" runs everything.
-stages=${VINSM_STAGES:-release fuzz tsan}
+stages=${VINSM_STAGES:-release asan fuzz tsan}
 fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
-# The two longest end-to-end runs (the 45 s flight, 46 s in Release, and the CLI test that runs
-# a flight twice, 19 s) are left out: ASan at -O1 multiplies that several times. The shorter CI
-# flights (monocular alone, wall inspection, EuRoC at rest, CLI run) cover the same code.
+# Two end-to-end runs are left out (153 s and 67 s under ASan, docs/RELIABILITY.md): the 32 s
+# three-camera CI flight, whose first 24 s the two camera-loss tests fly under ASan (and the
+# whole flight with the monocular camera), and the CLI test that runs a flight twice, whose
+# runs the other RunCli tests make once each.
 asan_exclude=${VINSM_ASAN_EXCLUDE:-'^(VioEndToEnd\.CiFlightMeetsAteBoundThatImuOnlyMisses|RunCli\.TwoRunsWriteIdenticalFiles)$'}
 
 # ---- phase timing -------------------------------------------------------------------------------
@@ -72,8 +71,10 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # one allocator; it holds on glibc x86-64 without AVX alignment (EIGEN_MAX_ALIGN_BYTES 16).
 asan_eigen="-DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 if has_stage asan; then
+  # -O2 -g1: line tables are all a report's stack needs; full -g and -O1 made the build and
+  # the Eigen-heavy tests several times slower.
   phase asan-configure cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
     -DCMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized $asan_eigen" \
     -DVINSM_SANITIZE=address,undefined -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF \
     -DVINSM_WITH_ROS=OFF
