@@ -193,23 +193,24 @@ void Estimator::AddImu(const ImuSample& sample) {
                  NsToSec(sample.t_ns - imu_.back().t_ns), NsToSec(sample.t_ns));
     if (initialized_) ++stats_.resets;
     Reset();
-    while (!pending_.empty() &&
-           pending_.front().t_ns + SecToNs(modules_[pending_.front().module]->td[0]) <
-               sample.t_ns) {
+    while (!pending_.empty()) {
+      const FrameMeasurement& m = pending_.front().measurement;
+      if (m.t_ns + SecToNs(modules_[m.module]->td[0]) >= sample.t_ns) break;
       pending_.pop_front();
     }
   }
   imu_.push_back(sample);
   while (!pending_.empty()) {
-    const FrameMeasurement& m = pending_.front();
+    const FrameMeasurement& m = pending_.front().measurement;
     if (imu_.back().t_ns < m.t_ns + SecToNs(modules_[m.module]->td[0])) break;
-    const FrameMeasurement item = std::move(pending_.front());
+    const PendingFrame item = std::move(pending_.front());
     pending_.pop_front();
-    ProcessFrame(item);
+    ProcessFrame(item.measurement, item.solve);
   }
 }
 
-void Estimator::AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision) {
+void Estimator::AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision,
+                         WindowSolve solve) {
   if (measurement.module < 0 || measurement.module >= static_cast<int>(modules_.size())) {
     throw Error("Estimator::AddFrame: module index " + std::to_string(measurement.module) +
                 " is not in the rig (" + std::to_string(modules_.size()) + " modules)");
@@ -217,9 +218,9 @@ void Estimator::AddFrame(const FrameMeasurement& measurement, const FrameDecisio
   if (decision.action == FrameAction::kDrop) return;
   const std::int64_t t = measurement.t_ns + SecToNs(modules_[measurement.module]->td[0]);
   if (pending_.empty() && !imu_.empty() && imu_.back().t_ns >= t) {
-    ProcessFrame(measurement);
+    ProcessFrame(measurement, solve);
   } else {
-    pending_.push_back(measurement);
+    pending_.push_back({measurement, solve});
   }
 }
 
@@ -263,7 +264,7 @@ Pose3 Estimator::CameraPose(const Frame& frame, int module) const {
   return ReadPose(frame.pose) * ReadPose(modules_[module]->ext0);
 }
 
-void Estimator::ProcessFrame(const FrameMeasurement& m) {
+void Estimator::ProcessFrame(const FrameMeasurement& m, WindowSolve solve) {
   const auto start = std::chrono::steady_clock::now();
   const ModuleState& mod = *modules_[m.module];
   const std::int64_t t_ns = m.t_ns + SecToNs(mod.td[0]);
@@ -287,6 +288,7 @@ void Estimator::ProcessFrame(const FrameMeasurement& m) {
     return;
   }
 
+  const bool deferred = initialized_ && solve == WindowSolve::kDeferred;
   Frame* frame = InsertFrame(m);
   ++stats_.modules[m.module].frames_inserted;
   EnsureImuIntervals();
@@ -303,6 +305,9 @@ void Estimator::ProcessFrame(const FrameMeasurement& m) {
       return;
     }
     ++stats_.initializations;
+  } else if (deferred) {
+    ++stats_.deferred_solves;
+    TriangulateFeatures();
   } else {
     RetimeFrames();
     TriangulateFeatures();
@@ -316,11 +321,14 @@ void Estimator::ProcessFrame(const FrameMeasurement& m) {
     }
   }
   if (FrameIndex(frame) < 0) return;  // initialization started after this (late) frame
-  if (frame->t_ns > last_output_t_ns_) {
-    last_output_ = FrameEstimate{frame->module, frame->stamp_ns, frame->t_ns, frame->State()};
-    if (output_) output_(*last_output_);
+  // A deferred frame's state is the IMU prediction: the camera-rate output is solved states.
+  if (!deferred) {
+    if (frame->t_ns > last_output_t_ns_) {
+      last_output_ = FrameEstimate{frame->module, frame->stamp_ns, frame->t_ns, frame->State()};
+      if (output_) output_(*last_output_);
+    }
+    last_output_t_ns_ = std::max(last_output_t_ns_, frame->t_ns);
   }
-  last_output_t_ns_ = std::max(last_output_t_ns_, frame->t_ns);
   SlideWindow(m.module, frame);
   UpdateLinearization();
   TrimImuBuffer();
@@ -1000,9 +1008,12 @@ void Estimator::MarginalizeOldest() {
     if (it == features_.end()) continue;
     const Feature& feature = it->second;
     if (!feature.active || !feature.has_depth || feature.obs.front().frame != oldest) continue;
+    const std::size_t before = specs.size();
     FeatureFactors(feature, *modules_[feature.module], &pose_manifold_,
                    config_.backend.depth_gate_m, &specs);
-    marginalize.push_back(feature.rho);
+    // A landmark that lost its other observations since the last solve (a dropped frame) has
+    // no factor left: the Schur complement needs every marginalized block constrained.
+    if (specs.size() > before) marginalize.push_back(feature.rho);
   }
   std::vector<MarginalizationResidual> residuals;
   for (FactorSpec& s : specs) {

@@ -172,6 +172,9 @@ struct Scenario {
   int silent_module = -1;  // this module sends nothing in [silent_from, silent_to)
   double silent_from = 0.0;
   double silent_to = 0.0;
+  // Every solve_every-th frame is solved, the others are WindowSolve::kDeferred (a back end
+  // behind its input, RunVioRealtime).
+  int solve_every = 1;
 };
 
 // The estimator's state after one processed frame.
@@ -189,6 +192,7 @@ struct RunResult {
   int window_size = 0;
   double wall_s = 0.0;
   std::vector<int> frames_sent;
+  std::vector<std::int64_t> deferred_stamps;  // frames sent as WindowSolve::kDeferred
 };
 
 // Projects the landmarks into one camera module at one instant: the measurement a perfect front
@@ -330,22 +334,21 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
     result.snapshots.push_back(
         {ToSim(t_ns), estimator.initialized(), estimator.Window(), estimator.stats().modules});
   };
+  const auto add_frame = [&](std::size_t k) {
+    const bool deferred = (k + 1) % static_cast<std::size_t>(sc.solve_every) != 0;
+    if (deferred) result.deferred_stamps.push_back(frames[k].t_ns);
+    estimator.AddFrame(frames[k], insert, deferred ? WindowSolve::kDeferred : WindowSolve::kNow);
+    snapshot(frames[k].t_ns);
+  };
   const auto start = std::chrono::steady_clock::now();
   std::size_t j = 0;
   for (const ImuSample& s : imu) {
     // IMU first for equal stamps: the frame then finds its state time covered.
-    while (j < frames.size() && frames[j].t_ns < s.t_ns) {
-      estimator.AddFrame(frames[j], insert);
-      snapshot(frames[j].t_ns);
-      ++j;
-    }
+    while (j < frames.size() && frames[j].t_ns < s.t_ns) add_frame(j++);
     estimator.AddImu(s);
     snapshot(s.t_ns);
   }
-  for (; j < frames.size(); ++j) {  // frames at the last IMU stamp
-    estimator.AddFrame(frames[j], insert);
-    snapshot(frames[j].t_ns);
-  }
+  while (j < frames.size()) add_frame(j++);  // frames at the last IMU stamp
   estimator.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.stats = estimator.stats();
@@ -508,6 +511,43 @@ TEST(Estimator, NoisyImuAndPixelsStayWithinBound) {
   EXPECT_LT(a.rot_rmse_deg, 0.5);
   EXPECT_LT(a.rot_max_deg, 2.0);
   EXPECT_TRUE(WindowInvariantsHold(r));
+}
+
+// b2. Every other frame deferred (inserted without its own solve, as RunVioRealtime does when
+// frames wait for the back end): half the solves, the same accuracy bound, and the camera-rate
+// output holds only solved frames.
+TEST(Estimator, DeferredSolvesKeepAccuracyAndOutputOnlySolvedFrames) {
+  Scenario sc = Noisy();
+  sc.duration_s = 6.0;
+  const RunResult every = Simulate(sc);
+  sc.solve_every = 2;
+  const RunResult half = Simulate(sc);
+  EXPECT_EQ(half.stats.initializations, 1);
+  EXPECT_EQ(half.stats.resets, 0);
+  // Deferred frames that attach to another camera's state (or arrive before the
+  // initialization) are not counted.
+  EXPECT_GT(half.stats.deferred_solves, static_cast<int>(half.deferred_stamps.size()) / 3);
+  EXPECT_EQ(every.stats.deferred_solves, 0);
+  EXPECT_LT(half.stats.solver_iterations.size(), every.stats.solver_iterations.size() * 2 / 3);
+  // Only the frame that completed the initialization may be a deferred one among the outputs.
+  std::size_t deferred_outputs = 0;
+  for (const FrameEstimate& e : half.outputs) {
+    deferred_outputs +=
+        std::count(half.deferred_stamps.begin(), half.deferred_stamps.end(), e.stamp_ns);
+  }
+  EXPECT_LE(deferred_outputs, 1u);
+  for (std::size_t i = 1; i < half.outputs.size(); ++i) {
+    ASSERT_LT(half.outputs[i - 1].t_ns, half.outputs[i].t_ns) << "outputs not in time order";
+  }
+  const Accuracy a_every = Evaluate(every, sc);
+  const Accuracy a_half = Evaluate(half, sc);
+  SCOPED_TRACE("every frame solved: " + Describe(a_every, every));
+  SCOPED_TRACE("every other frame deferred: " + Describe(a_half, half));
+  EXPECT_GT(a_half.count, a_every.count / 3);
+  EXPECT_LT(a_half.ate_rmse, 0.015);
+  EXPECT_LT(a_half.ate_max, 0.04);
+  EXPECT_LT(a_half.rot_max_deg, 2.0);
+  EXPECT_TRUE(WindowInvariantsHold(half));
 }
 
 // A stereo rig at rest sees its metric translations (all zero) directly, so it must initialize

@@ -60,7 +60,15 @@ struct EstimatorStats {
   std::vector<double> marginalization_ms;
   std::vector<double> ceres_ms;        ///< time inside ceres::Solve, per solve
   std::vector<int> solver_iterations;  ///< Ceres iterations per solve (without iteration 0)
+  /// Frames inserted with WindowSolve::kDeferred while initialized (no solve, no output).
+  int deferred_solves = 0;
 };
+
+/// Whether Estimator::AddFrame optimizes the window for the frame (kNow), or only inserts it,
+/// predicted by the IMU, triangulates and slides the window (kDeferred): the next solve then
+/// covers it. A back end behind its input defers all but the newest of the frames waiting for
+/// it, so their measurements are used instead of dropped (docs/REALTIME.md).
+enum class WindowSolve { kNow, kDeferred };
 
 /// Asynchronous multi-camera sliding-window VIO back end (VINS-Multi, Wang et al., sec. II-C;
 /// factors of VINS-Mono / VINS-Fusion). See docs/BACKEND.md.
@@ -97,7 +105,10 @@ class Estimator {
   /// become a new state, or join a window state of another camera closer than
   /// CoordinatorOptions::near_simultaneous_s (the back end decides, as the state the coordinator
   /// meant may have left the window).
-  void AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision);
+  /// A deferred frame gives no output; outlier rejection and failure detection wait for the
+  /// next solve. Before initialization every frame is handled as kNow.
+  void AddFrame(const FrameMeasurement& measurement, const FrameDecision& decision,
+                WindowSolve solve = WindowSolve::kNow);
   /// Processes frames still waiting for IMU data that will never come (end of stream): they
   /// are discarded, as no IMU factor can reach them.
   void Finish();
@@ -130,7 +141,12 @@ class Estimator {
   struct Observation;
   struct ModuleState;
 
-  void ProcessFrame(const FrameMeasurement& m);
+  struct PendingFrame {
+    FrameMeasurement measurement;
+    WindowSolve solve;
+  };
+
+  void ProcessFrame(const FrameMeasurement& m, WindowSolve solve);
   Frame* InsertFrame(const FrameMeasurement& m);
   void AddObservations(const FrameMeasurement& m, Frame* frame, double dt_to_state);
   void EnsureImuIntervals();
@@ -180,7 +196,7 @@ class Estimator {
   std::vector<std::unique_ptr<ModuleState>> modules_;
 
   std::vector<ImuSample> imu_;
-  std::deque<FrameMeasurement> pending_;        ///< frames waiting for IMU data
+  std::deque<PendingFrame> pending_;            ///< frames waiting for IMU data
   std::vector<std::unique_ptr<Frame>> window_;  ///< sorted by t_ns
   std::map<std::pair<int, std::int64_t>, Feature> features_;
   std::shared_ptr<const MarginalizationPrior> prior_;
