@@ -271,7 +271,7 @@ def timing(runs):
     rt_runs = []
     for r in runs:
         kind, cams, fn = r.variant.split(":")
-        if kind == "rt":
+        if kind in ("rt", "rt-every"):
             rt_runs.append((r, cams, fn))
             continue
         s = r.summary
@@ -292,7 +292,12 @@ def timing(runs):
     out.append("")
     for r, cams, fn in rt_runs:
         s = r.summary
-        out.append(f"Real time (`--realtime`, {cams}, FN {fn}, data at sensor rate):")
+        if r.variant.startswith("rt-every"):
+            out.append(f"Real time, every frame solved (`--realtime --solve-every-frame`, {cams}, "
+                       f"FN {fn}, data at sensor rate):")
+        else:
+            out.append(f"Real time (`--realtime`, {cams}, FN {fn}, data at sensor rate; frames "
+                       "taken while others wait are deferred solves):")
         out.append("")
         if s is None:
             out += [f"crashed (exit {r.exit}, see {r.out}/run.log)", ""]
@@ -316,7 +321,8 @@ def timing(runs):
             f"- back end {fmt3(s['solver_ms'])} ms per frame, busy {s['backend_busy_s']:.1f} s "
             f"of {s['wall_s']:.1f} s; Ceres iterations mean {t['solver_iterations']['mean']:.1f}, "
             f"max {t['solver_iterations']['max']}; CPU use {t['cpu_use']:.2f}; peak RSS "
-            f"{t['peak_rss_mb']:.0f} MB; ATE {ate}",
+            f"{t['peak_rss_mb']:.0f} MB; deferred solves {s.get('deferred_solves', 0)}; "
+            f"{s['poses']} camera-rate poses; ATE {ate}",
             "",
         ]
     return out

@@ -6,7 +6,8 @@
 #   euroc   real EuRoC motion (../shared/data/euroc_motion/*): euroc_stereo, euroc_async and
 #           euroc_3cam (front stereo + top and down mono, asynchronous); every seed of EUROC_SEEDS
 #   timing  per-stage cost at 640x480 (timing_3cam): 1, 2 and 3 cameras sequentially, and 3
-#           cameras in --realtime (frames dropped for overload, IMU-rate output latency)
+#           cameras in --realtime (frames dropped for overload, IMU-rate output latency), with
+#           and without deferred solves (--solve-every-frame)
 # Usage: scripts/benchmark.sh [table1] [euroc] [timing]   (no stage: all three)
 # Every run is sequential (one process at a time); the simulator renders with --threads 2.
 # Datasets are cached in WORK/data by scenario + sequence + seed + duration and never re-rendered
@@ -240,6 +241,8 @@ stage_timing() {
   done
   run "$manifest" "timing${tab}timing_3cam$tab$seed${tab}rt:front,top,down:300" "$data" \
     "$work/runs/timing/realtime_3cam_fn300" --realtime
+  run "$manifest" "timing${tab}timing_3cam$tab$seed${tab}rt-every:front,top,down:300" "$data" \
+    "$work/runs/timing/realtime_every_3cam_fn300" --realtime --solve-every-frame
   end_stage timing
 }
 

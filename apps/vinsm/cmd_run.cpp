@@ -50,6 +50,7 @@ struct RunArgs {
   bool verbose = false;
   bool realtime = false;
   double realtime_speed = 1.0;
+  bool solve_every_frame = false;
 };
 
 bool IsBag(const std::string& path) { return std::filesystem::path(path).extension() == ".bag"; }
@@ -416,6 +417,8 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
   json.EndObject();
   json.Key("resets");
   json.Int(r.backend.resets);
+  json.Key("deferred_solves");
+  json.Int(r.backend.deferred_solves);
   json.Key("poses");
   json.Int(static_cast<std::int64_t>(r.trajectory.size()));
   json.Key("wall_s");
@@ -543,6 +546,7 @@ int RunRun(const RunArgs& args) {
   if (args.realtime) {
     RealtimeOptions realtime_options;
     realtime_options.speed = args.realtime_speed;
+    realtime_options.defer_solves_when_behind = !args.solve_every_frame;
     realtime = RunVioRealtime(&counted, rig, config, options, realtime_options);
   }
   const RunResult result = args.realtime ? std::move(realtime.run)
@@ -631,6 +635,9 @@ void RegisterRun(CLI::App& app, int* exit_code) {
   cmd->add_option("--realtime-speed", args->realtime_speed,
                   "with --realtime: sensor seconds per wall-clock second")
       ->check(CLI::PositiveNumber);
+  cmd->add_flag("--solve-every-frame", args->solve_every_frame,
+                "with --realtime: no deferred solves when the back end is behind; its full "
+                "queue drops frames instead");
   cmd->callback([args, exit_code]() { *exit_code = RunRun(*args); });
 }
 

@@ -176,6 +176,7 @@ struct BackendLoopArgs {
   ParallelFrontend* frontend;
   std::vector<std::int64_t> t_d_ns;  // per selected module
   std::int64_t margin_ns;
+  bool defer_when_behind;
   const RunOptions* options;
   std::vector<ModuleRealtimeStats>* stats;
   std::vector<BusyInterval>* busy;
@@ -201,8 +202,13 @@ void BackendLoop(const BackendLoopArgs& a) {
       if (!s) break;  // end of stream: the estimator holds the frame back, Finish discards it
       add_imu(*s);
     }
+    // Behind its input, the back end solves once for the frames waiting (the next solve
+    // covers this one) rather than letting the bounded queue drop them.
+    const backend::WindowSolve solve = a.defer_when_behind && a.frames->Size() > 0
+                                           ? backend::WindowSolve::kDeferred
+                                           : backend::WindowSolve::kNow;
     const Clock::time_point begin = Clock::now();
-    a.estimator->AddFrame(tf->measurement, tf->decision);
+    a.estimator->AddFrame(tf->measurement, tf->decision, solve);
     a.busy->push_back({begin, Clock::now()});
     ++(*a.stats)[module].frames_to_backend;
     const auto [oldest, newest] = a.estimator->WindowSpan();
@@ -317,9 +323,16 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
       error.Record(std::current_exception());
     }
   });
-  const BackendLoopArgs backend_args{&estimator, &backend_frames, &backend_imu,
-                                     &frontend,  t_d_ns,          SecToNs(realtime.imu_margin_s),
-                                     &options,   &rt.modules,     &busy};
+  const BackendLoopArgs backend_args{&estimator,
+                                     &backend_frames,
+                                     &backend_imu,
+                                     &frontend,
+                                     t_d_ns,
+                                     SecToNs(realtime.imu_margin_s),
+                                     realtime.defer_solves_when_behind,
+                                     &options,
+                                     &rt.modules,
+                                     &busy};
   std::thread backend_thread([&] {
     try {
       BackendLoop(backend_args);
