@@ -546,7 +546,7 @@ int RunRun(const RunArgs& args) {
   if (args.realtime) {
     RealtimeOptions realtime_options;
     realtime_options.speed = args.realtime_speed;
-    realtime_options.defer_solves_when_behind = !args.solve_every_frame;
+    if (args.solve_every_frame) realtime_options.max_deferred_solves = 0;
     realtime = RunVioRealtime(&counted, rig, config, options, realtime_options);
   }
   const RunResult result = args.realtime ? std::move(realtime.run)

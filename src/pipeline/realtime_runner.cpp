@@ -176,7 +176,7 @@ struct BackendLoopArgs {
   ParallelFrontend* frontend;
   std::vector<std::int64_t> t_d_ns;  // per selected module
   std::int64_t margin_ns;
-  bool defer_when_behind;
+  int max_deferred;
   const RunOptions* options;
   std::vector<ModuleRealtimeStats>* stats;
   std::vector<BusyInterval>* busy;
@@ -184,6 +184,7 @@ struct BackendLoopArgs {
 
 void BackendLoop(const BackendLoopArgs& a) {
   std::int64_t latest_imu = std::numeric_limits<std::int64_t>::min();
+  int deferred_in_a_row = 0;
   auto add_imu = [&](const ImuSample& s) {
     // A frame the estimator still held back (online t_d beyond the margin) is solved here.
     const int processed = ProcessedFrames(a.estimator->stats());
@@ -203,10 +204,12 @@ void BackendLoop(const BackendLoopArgs& a) {
       add_imu(*s);
     }
     // Behind its input, the back end solves once for the frames waiting (the next solve
-    // covers this one) rather than letting the bounded queue drop them.
-    const backend::WindowSolve solve = a.defer_when_behind && a.frames->Size() > 0
-                                           ? backend::WindowSolve::kDeferred
-                                           : backend::WindowSolve::kNow;
+    // covers this one) rather than letting the bounded queue drop them; but it never defers
+    // more than max_deferred in a row, so a back end that stays behind still solves.
+    const bool defer = a.frames->Size() > 0 && deferred_in_a_row < a.max_deferred;
+    deferred_in_a_row = defer ? deferred_in_a_row + 1 : 0;
+    const backend::WindowSolve solve =
+        defer ? backend::WindowSolve::kDeferred : backend::WindowSolve::kNow;
     const Clock::time_point begin = Clock::now();
     a.estimator->AddFrame(tf->measurement, tf->decision, solve);
     a.busy->push_back({begin, Clock::now()});
@@ -242,6 +245,10 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   if (!(realtime.speed > 0.0) || !std::isfinite(realtime.speed)) {
     throw Error("real-time playback: speed must be a positive number, got " +
                 std::to_string(realtime.speed));
+  }
+  if (realtime.max_deferred_solves < 0) {
+    throw Error("real-time playback: max_deferred_solves must be >= 0, got " +
+                std::to_string(realtime.max_deferred_solves));
   }
   const Clock::time_point start = Clock::now();
   EstimatorConfig config = sequential_config;
@@ -329,7 +336,7 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
                                      &frontend,
                                      t_d_ns,
                                      SecToNs(realtime.imu_margin_s),
-                                     realtime.defer_solves_when_behind,
+                                     realtime.max_deferred_solves,
                                      &options,
                                      &rt.modules,
                                      &busy};

@@ -19,9 +19,10 @@ struct RealtimeOptions {
   /// Forwarded frames that may wait for a busy back end (all cameras together).
   std::size_t backend_queue_capacity = 4;
   /// A frame the back end takes while others wait behind it is inserted without a solve of
-  /// its own (WindowSolve::kDeferred): one solve then covers the backlog. Off: every frame is
-  /// solved, and under overload the full queue drops the oldest frames instead.
-  bool defer_solves_when_behind = true;
+  /// its own (WindowSolve::kDeferred), at most this many in a row: one solve then covers the
+  /// backlog, and a back end that stays behind still solves every max + 1 frames. 0: every
+  /// frame is solved, and under overload the full queue drops the oldest frames instead.
+  int max_deferred_solves = 3;
   /// The back end takes a frame once IMU samples up to stamp + t_d + margin have been added,
   /// so the estimator never has to hold it back (room for online t_d changes).
   double imu_margin_s = 0.005;
