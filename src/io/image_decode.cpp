@@ -226,6 +226,18 @@ ImageDecodeResult DecodeCompressedImage(const std::string& format, const std::ui
     return Fail(ImageDecodeError::kBadSize,
                 "compressed data has " + std::to_string(size) + " bytes (more than 2 GiB)");
   }
+  // cv::imdecode picks its codec by content, and some of Debian's (GDCM for DICOM) abort on
+  // malformed input (found by fuzz_image_decode): only the two codecs image_transport's
+  // compressed plugins write reach it.
+  static constexpr std::uint8_t kPng[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  static constexpr std::uint8_t kJpeg[] = {0xff, 0xd8, 0xff};
+  const auto starts_with = [&](const std::uint8_t* magic, std::size_t n) {
+    return size - offset >= n && std::equal(magic, magic + n, data + offset);
+  };
+  if (!starts_with(kPng, sizeof(kPng)) && !starts_with(kJpeg, sizeof(kJpeg))) {
+    return Fail(ImageDecodeError::kCorrupt,
+                "compressed data of format '" + format + "' is neither PNG nor JPEG data");
+  }
   const cv::Mat buffer(1, static_cast<int>(size - offset), CV_8UC1,
                        const_cast<std::uint8_t*>(data + offset));
   int flags = cv::IMREAD_GRAYSCALE;

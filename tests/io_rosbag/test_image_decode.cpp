@@ -318,6 +318,12 @@ TEST(DecodeCompressedImage, CorruptDataIsReportedNotThrown) {
             ImageDecodeError::kCorrupt);
   EXPECT_EQ(DecodeCompressedImage("png", nullptr, 10, ImageTarget::kGrey).error,
             ImageDecodeError::kCorrupt);
+  // fuzz_image_decode found it: DICOM's magic ("DICM" after a 128-byte preamble) sent
+  // cv::imdecode to GDCM, which aborted on the malformed rest. Only PNG and JPEG are decoded.
+  std::vector<std::uint8_t> dicom(128, 0xff);
+  for (const char c : std::string("DICM\0M\0")) dicom.push_back(static_cast<std::uint8_t>(c));
+  EXPECT_EQ(DecodeCompressedImage("png", dicom.data(), dicom.size(), ImageTarget::kGrey).error,
+            ImageDecodeError::kCorrupt);
   std::vector<std::uint8_t> short_cd(12, 0);
   EXPECT_EQ(DecodeCompressedImage("16UC1; compressedDepth", short_cd.data(), short_cd.size(),
                                   ImageTarget::kDepth)
