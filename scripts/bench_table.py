@@ -272,7 +272,7 @@ def timing(runs):
     for r in runs:
         kind, cams, fn = r.variant.split(":")
         if kind in ("rt", "rt-every"):
-            rt_runs.append((r, cams, fn))
+            rt_runs.append((r, kind, cams, fn))
             continue
         s = r.summary
         if s is None:
@@ -290,9 +290,9 @@ def timing(runs):
             f"{fmt3(t['marginalization_ms'])} | {t['real_time_factor']:.2f}x | "
             f"{t['cpu_use']:.2f} | {t['peak_rss_mb']:.0f} MB | {ate} |")
     out.append("")
-    for r, cams, fn in rt_runs:
+    for r, kind, cams, fn in rt_runs:
         s = r.summary
-        if r.variant.startswith("rt-every"):
+        if kind == "rt-every":
             out.append(f"Real time, every frame solved (`--realtime --solve-every-frame`, {cams}, "
                        f"FN {fn}, data at sensor rate):")
         else:

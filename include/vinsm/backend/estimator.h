@@ -66,8 +66,9 @@ struct EstimatorStats {
 
 /// Whether Estimator::AddFrame optimizes the window for the frame (kNow), or only inserts it,
 /// predicted by the IMU, triangulates and slides the window (kDeferred): the next solve then
-/// covers it. A back end behind its input defers all but the newest of the frames waiting for
-/// it, so their measurements are used instead of dropped (docs/REALTIME.md).
+/// covers it. A back end behind its input defers frames while others wait for it (at most
+/// RealtimeOptions::max_deferred_solves in a row), so their measurements are used instead of
+/// dropped (docs/REALTIME.md).
 enum class WindowSolve { kNow, kDeferred };
 
 /// Asynchronous multi-camera sliding-window VIO back end (VINS-Multi, Wang et al., sec. II-C;
