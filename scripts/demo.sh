@@ -5,8 +5,15 @@
 # against the simulator's ground truth, and a short table and plots show the result.
 #   VINSM_BUILD_DIR  build folder (default: build)
 #   VINSM_DEMO_OUT   output folder (default: out/demo)
+# `demo.sh --configure-only` only configures the build folder (test.sh's readme-order check).
+#
+# The build shares build/ with scripts/test.sh's Release stage: both name every CMake option
+# (scripts/cmake_options.sh), so neither inherits the other's cached choices, and both compile
+# with the same flags (Release, warnings as errors, no sanitizer), so test.sh after the demo
+# recompiles nothing the demo built. The demo only leaves the tests and benchmarks out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/cmake_options.sh
 build_dir=${VINSM_BUILD_DIR:-build}
 out_dir=${VINSM_DEMO_OUT:-out/demo}
 run_dir="$out_dir/run"
@@ -26,9 +33,13 @@ phase() {
   phase_times+=("$name $(seconds_since "$start") s")
 }
 
+configure() {
+  vinsm_configure "$build_dir" CMAKE_BUILD_TYPE=Release VINSM_WERROR=ON VINSM_BUILD_TESTS=OFF \
+    VINSM_BUILD_BENCHMARKS=OFF VINSM_WITH_ROS=ON VINSM_SANITIZE= VINSM_FUZZ=OFF
+}
+
 build() {
-  cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DVINSM_BUILD_TESTS=OFF \
-    -DVINSM_BUILD_BENCHMARKS=OFF
+  configure
   cmake --build "$build_dir" -j "$(nproc)" --target vinsm_cli
 }
 
@@ -39,6 +50,14 @@ evaluate() {
     --json "$run_dir/eval.json" > "$run_dir/eval.txt"
   "$python" scripts/plot_demo.py "$out_dir" "$run_dir" > "$run_dir/table.txt"
 }
+
+if [[ ${1:-} == --configure-only ]]; then
+  configure
+  exit 0
+elif (($#)); then
+  echo "demo.sh: unknown argument '$1' (the only one is --configure-only)" >&2
+  exit 2
+fi
 
 vinsm="$build_dir/bin/vinsm"
 phase deps bash scripts/install-deps.sh

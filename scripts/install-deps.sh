@@ -15,7 +15,7 @@ done
 
 packages=(
   build-essential cmake git pkg-config
-  libeigen3-dev libceres-dev libopencv-dev libyaml-cpp-dev
+  libeigen3-dev libceres-dev libgoogle-glog-dev libopencv-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libspdlog-dev libfmt-dev
   python3-matplotlib python3-numpy
   clang libclang-rt-14-dev  # libFuzzer for the fuzz stage of scripts/test.sh

@@ -1,16 +1,23 @@
 #!/usr/bin/env bash
-# README Quick start, command 2: installs dependencies, builds Release with warnings as errors,
-# runs every test through ctest, then the reliability stages of docs/RELIABILITY.md:
+# README Quick start, command 2: installs dependencies, checks that the README's two commands
+# configure the same Release tests in either order, builds Release with warnings as errors, runs
+# every test through ctest, then the reliability stages of docs/RELIABILITY.md:
+#   readme-order  demo.sh's configure, then this script's, in a scratch folder: as many tests
+#         registered as a plain configure of this script gives (configure only, seconds)
 #   asan  the unit and CI-sized end-to-end tests built with AddressSanitizer + UBSan (-O2, no
 #         recovery: any report fails the test)
 #   fuzz  every libFuzzer target in fuzz/ (clang), each for a bounded time from its seed corpus
 #   tsan  the tests labelled `tsan` from a ThreadSanitizer build (skipped when there are none)
 # `.ci/run` calls exactly this script. The Release stage runs first so its failures show early.
+# Every configure names every CMake option (scripts/cmake_options.sh), so a folder configured
+# before, by demo.sh or by hand, cannot change what a stage builds; every ctest call fails when
+# it finds no test, and each stage's test count is printed and listed in the final summary.
 #
 # Environment (defaults in brackets):
 #   VINSM_BUILD_DIR [build]  VINSM_ASAN_DIR [build-asan]  VINSM_FUZZ_DIR [build-fuzz]
 #   VINSM_TSAN_DIR [build-tsan]  VINSM_JOBS [nproc]
-#   VINSM_STAGES [release asan fuzz tsan]  stages to run, in this order
+#   VINSM_STAGES [readme-order release asan fuzz tsan]  stages to run, in this order
+#   VINSM_README_ORDER_DIR [build-readme-order]  scratch folder of the readme-order check
 #   VINSM_ASAN_EXCLUDE [see below]  ctest -E regex of tests too long for the sanitizer stage
 #   VINSM_FUZZ_SECONDS [30]  run time of each fuzz target
 #   VINSM_TSAN_TARGETS [auto]  targets built for the tsan stage; auto: every vinsm_add_test()
@@ -18,12 +25,14 @@
 #                      names the label tsan
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/cmake_options.sh
 build_dir=${VINSM_BUILD_DIR:-build}
 asan_dir=${VINSM_ASAN_DIR:-build-asan}
 fuzz_dir=${VINSM_FUZZ_DIR:-build-fuzz}
 tsan_dir=${VINSM_TSAN_DIR:-build-tsan}
 jobs=${VINSM_JOBS:-$(nproc)}
-stages=${VINSM_STAGES:-release asan fuzz tsan}
+stages=${VINSM_STAGES:-readme-order release asan fuzz tsan}
+readme_order_dir=${VINSM_README_ORDER_DIR:-build-readme-order}
 fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
 # Two end-to-end runs are left out (153 s and 67 s under ASan, docs/RELIABILITY.md): the 32 s
 # three-camera CI flight, whose first 24 s the two camera-loss tests fly under ASan (and the
@@ -33,13 +42,27 @@ asan_exclude=${VINSM_ASAN_EXCLUDE:-'^(VioEndToEnd\.CiFlightMeetsAteBoundThatImuO
 
 # ---- phase timing -------------------------------------------------------------------------------
 summary=()
+phase_note=""  # set by a phase's command: appended to its summary line (the tests it ran)
 phase() {  # phase NAME COMMAND...: runs COMMAND, records its wall time under NAME
   local name=$1 start=$SECONDS status=0
   shift
   echo "==== test.sh: $name"
+  phase_note=""
   "$@" || status=$?
-  summary+=("$(printf '%-22s %5d s  %s' "$name" $((SECONDS - start)) \
-    "$([[ $status == 0 ]] && echo ok || echo "FAILED ($status)")")")
+  summary+=("$(printf '%-22s %5d s  %s%s' "$name" $((SECONDS - start)) \
+    "$([[ $status == 0 ]] && echo ok || echo "FAILED ($status)")" "${phase_note:+, $phase_note}")")
+  return $status
+}
+# run_ctest BUILD_DIR ARGS...: ctest on BUILD_DIR, failing when it finds no test; prints and
+# notes how many tests ran (from ctest's closing "... tests failed out of N" line).
+run_ctest() {
+  local dir=$1 log status=0 ran
+  shift
+  log="$dir/ctest-last.log"
+  ctest --test-dir "$dir" --no-tests=error "$@" 2>&1 | tee "$log" || status=$?
+  ran=$(sed -n 's/.* tests failed out of \([0-9]*\)$/\1/p' "$log" | tail -n 1)
+  echo "==== test.sh: ${ran:-0} tests ran in $dir"
+  phase_note="${ran:-0} tests"
   return $status
 }
 note() { summary+=("$(printf '%-22s %7s  %s' "$1" - "$2")"); }
@@ -52,11 +75,51 @@ trap print_summary EXIT
 has_stage() { [[ " $stages " == *" $1 "* ]]; }
 
 # ---- release: warnings as errors, every test --------------------------------------------------
+release_configure() {  # release_configure BUILD_DIR
+  vinsm_configure "$1" CMAKE_BUILD_TYPE=Release VINSM_WERROR=ON VINSM_BUILD_TESTS=ON \
+    VINSM_BUILD_BENCHMARKS=ON VINSM_WITH_ROS=ON VINSM_SANITIZE= VINSM_FUZZ=OFF
+}
+
+# ---- readme-order: the README's two commands, in its order, register every Release test ------
+# Configure only: before a build each test executable is one ctest entry (gtest_discover_tests
+# lists a target's cases once it is built), so `ctest -N` counts the test executables the
+# Release stage would build and run. demo.sh's configure, then this script's, in one folder,
+# must register as many as this script's configure in a fresh folder.
+registered_tests() {  # registered_tests BUILD_DIR: the "Total Tests: N" of ctest -N
+  ctest --test-dir "$1" -N | sed -n 's/^Total Tests: \([0-9]*\)$/\1/p'
+}
+readme_order_check() {
+  local readme="$readme_order_dir/demo-then-test" plain="$readme_order_dir/plain" n_readme n_plain
+  local log="$readme_order_dir/configure.log"
+  rm -rf "$readme_order_dir"
+  mkdir -p "$readme_order_dir"
+  # The configure output only matters when one fails.
+  if ! { VINSM_BUILD_DIR="$readme" bash scripts/demo.sh --configure-only &&
+    release_configure "$readme" && release_configure "$plain"; } > "$log" 2>&1; then
+    cat "$log"
+    return 1
+  fi
+  n_readme=$(registered_tests "$readme")
+  n_plain=$(registered_tests "$plain")
+  echo "test executables registered: demo.sh then test.sh ${n_readme:-0}, test.sh alone ${n_plain:-0}"
+  phase_note="${n_readme:-0} = ${n_plain:-0} test executables"
+  if [[ ${n_plain:-0} == 0 || ${n_readme:-0} != "${n_plain:-0}" ]]; then
+    phase_note="${n_readme:-0} != ${n_plain:-0} test executables"
+    echo "readme-order: after demo.sh's configure, test.sh's configure registers ${n_readme:-0}" \
+      "test executables instead of ${n_plain:-0}: a cached option survives (scripts/cmake_options.sh)"
+    return 1
+  fi
+  rm -rf "$readme_order_dir"
+}
+
 phase install-deps bash scripts/install-deps.sh
+if has_stage readme-order; then
+  phase readme-order readme_order_check
+fi
 if has_stage release; then
-  phase release-configure cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DVINSM_WERROR=ON
+  phase release-configure release_configure "$build_dir"
   phase release-build cmake --build "$build_dir" -j "$jobs"
-  phase release-tests ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+  phase release-tests run_ctest "$build_dir" --output-on-failure -j "$jobs"
 fi
 
 # ---- asan: AddressSanitizer + UndefinedBehaviorSanitizer ------------------------------------
@@ -73,20 +136,21 @@ asan_eigen="-DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 if has_stage asan; then
   # -O2 -g1: line tables are all a report's stack needs; full -g and -O1 made the build and
   # the Eigen-heavy tests several times slower.
-  phase asan-configure cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
-    -DCMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized $asan_eigen" \
-    -DVINSM_SANITIZE=address,undefined -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF \
-    -DVINSM_WITH_ROS=OFF
+  phase asan-configure vinsm_configure "$asan_dir" CMAKE_BUILD_TYPE=RelWithDebInfo \
+    CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
+    CMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized $asan_eigen" \
+    VINSM_SANITIZE=address,undefined VINSM_WERROR=OFF VINSM_BUILD_TESTS=ON \
+    VINSM_BUILD_BENCHMARKS=OFF VINSM_WITH_ROS=OFF VINSM_FUZZ=OFF
   phase asan-build cmake --build "$asan_dir" -j "$jobs"
-  phase asan-tests ctest --test-dir "$asan_dir" --output-on-failure -j "$jobs" -E "$asan_exclude"
+  phase asan-tests run_ctest "$asan_dir" --output-on-failure -j "$jobs" -E "$asan_exclude"
 fi
 
 # ---- fuzz: libFuzzer targets, bounded time each ---------------------------------------------
 run_fuzzers() {
-  local bin="$fuzz_dir/bin" failed=0 target dict
+  local bin="$fuzz_dir/bin" failed=0 target dict ran=0
   mkdir -p "$fuzz_dir/artifacts"
   for target in $(cd fuzz/corpus && ls); do
+    ran=$((ran + 1))
     # The seed corpus in the repo is read only; new inputs go to a scratch corpus in the build.
     mkdir -p "$fuzz_dir/work/$target"
     dict=()
@@ -101,6 +165,9 @@ run_fuzzers() {
     fi
     grep -E '^(Done|stat::number_of_executed_units)' "$fuzz_dir/$target.log" || true
   done
+  echo "==== test.sh: $ran fuzz targets ran"
+  phase_note="$ran fuzz targets"
+  ((ran > 0)) || failed=1
   return $failed
 }
 if has_stage fuzz; then
@@ -110,9 +177,10 @@ if has_stage fuzz; then
   elif ! command -v clang++ > /dev/null || [[ ! -f $fuzz_rt ]]; then
     note fuzz "SKIPPED: needs clang++ and libFuzzer (Debian: clang libclang-rt-14-dev)"
   else
-    phase fuzz-configure cmake -S . -B "$fuzz_dir" -DCMAKE_CXX_COMPILER=clang++ \
-      -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-      -DVINSM_FUZZ=ON -DVINSM_BUILD_TESTS=OFF -DVINSM_BUILD_BENCHMARKS=OFF -DVINSM_WITH_ROS=OFF
+    phase fuzz-configure vinsm_configure "$fuzz_dir" CMAKE_CXX_COMPILER=clang++ \
+      CMAKE_BUILD_TYPE=RelWithDebInfo CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+      VINSM_FUZZ=ON VINSM_SANITIZE= VINSM_WERROR=OFF VINSM_BUILD_TESTS=OFF \
+      VINSM_BUILD_BENCHMARKS=OFF VINSM_WITH_ROS=OFF
     phase fuzz-build cmake --build "$fuzz_dir" -j "$jobs" --target vinsm_fuzzers
     phase fuzz-run run_fuzzers
   fi
@@ -138,12 +206,12 @@ if has_stage tsan; then
     note tsan "skipped: no test is labelled tsan"
   else
     export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp}
-    phase tsan-configure cmake -S . -B "$tsan_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
-      -DVINSM_SANITIZE=thread -DVINSM_WERROR=OFF -DVINSM_BUILD_BENCHMARKS=OFF
+    phase tsan-configure vinsm_configure "$tsan_dir" CMAKE_BUILD_TYPE=RelWithDebInfo \
+      CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" CMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
+      VINSM_SANITIZE=thread VINSM_WERROR=OFF VINSM_BUILD_TESTS=ON VINSM_BUILD_BENCHMARKS=OFF \
+      VINSM_WITH_ROS=ON VINSM_FUZZ=OFF
     # shellcheck disable=SC2086  # one word per target
     phase tsan-build cmake --build "$tsan_dir" -j "$jobs" --target $tsan_targets
-    phase tsan-tests ctest --test-dir "$tsan_dir" --output-on-failure -j "$jobs" -L tsan \
-      --no-tests=error
+    phase tsan-tests run_ctest "$tsan_dir" --output-on-failure -j "$jobs" -L tsan
   fi
 fi
