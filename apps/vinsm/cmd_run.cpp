@@ -4,6 +4,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <iostream>
 #include <mutex>
 #include <numeric>
@@ -18,6 +19,7 @@
 #include <spdlog/spdlog.h>
 
 #include "commands.h"
+#include "solver_log.h"
 #include "timing_summary.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
@@ -376,7 +378,7 @@ void WriteTiming(const RunResult& r, JsonWriter* json) {
 
 // `rt`: the real-time playback's stats (null in the sequential mode).
 void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStats* rt,
-                  const std::string& path) {
+                  const SolverLogCounts& solver_log, const std::string& path) {
   JsonWriter json;
   json.BeginObject();
   json.Key("mode");
@@ -415,6 +417,10 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
     json.Int(static_cast<std::int64_t>(count));
   }
   json.EndObject();
+  json.Key("solver_linear_failures");  // Ceres' "Linear solver failure" warnings (solver_log.h)
+  json.Int(static_cast<std::int64_t>(solver_log.linear_failures));
+  json.Key("solver_other_warnings");  // every other Ceres warning or error
+  json.Int(static_cast<std::int64_t>(solver_log.other));
   json.Key("resets");
   json.Int(r.backend.resets);
   json.Key("deferred_solves");
@@ -480,6 +486,46 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
   json.SaveToFile(path);
 }
 
+// The run's counted warnings, after its summary. Input problems (reader, tracks file, input
+// guard) and Ceres' warnings: one line per kind with its count and first message; --verbose
+// lists every input message instead (Ceres' were shown as they came); --quiet one total line.
+void PrintWarnings(Verbosity verbosity, std::initializer_list<const Diagnostics*> input,
+                   const SolverLogCounts& solver) {
+  Diagnostics all;
+  for (const Diagnostics* d : input) all.Merge(*d);
+  if (verbosity == Verbosity::kQuiet) {
+    if (all.Total() > 0) {
+      std::cerr << "warning: " << all.Total()
+                << " input problem(s) skipped (run without --quiet to list them)\n";
+    }
+    if (solver.total() > 0) {
+      std::cerr << "warning: " << solver.total()
+                << " solver warning(s) (run without --quiet to see them)\n";
+    }
+    return;
+  }
+  if (verbosity == Verbosity::kVerbose) {
+    for (const Diagnostics* d : input) {
+      for (const std::string& msg : d->Messages()) std::cerr << "warning: " << msg << "\n";
+    }
+  } else {
+    for (const std::string& line : all.Summary()) std::cerr << "warning: " << line << "\n";
+  }
+  if (solver.linear_failures > 0) {
+    std::cerr << fmt::format(
+        "warning: solver_linear_failures: {} time(s) Ceres could not factor the normal "
+        "equations of a step and retried it with more damping; the first: {}\n",
+        solver.linear_failures, solver.first_linear_failure);
+  }
+  if (solver.other > 0) {
+    std::cerr << fmt::format("warning: solver_other_warnings: {} from Ceres; the first: {}\n",
+                             solver.other, solver.first_other);
+  }
+  if (verbosity == Verbosity::kNormal && (all.Total() > 0 || solver.total() > 0)) {
+    std::cerr << "warning: (--verbose lists each occurrence)\n";
+  }
+}
+
 int RunRun(const RunArgs& args) {
   const bool bag = IsBag(args.dataset);
   if (bag && args.rig.empty()) throw Error(args.dataset + ": a bag needs --rig rig.yaml");
@@ -536,6 +582,11 @@ int RunRun(const RunArgs& args) {
                     : verbosity == Verbosity::kVerbose ? spdlog::level::debug
                                                        : spdlog::level::info);
   const ScopedDefaultLogger log_scope(logger);
+  // Ceres' glog lines are this run's counted warnings; --verbose also shows each one.
+  SolverLogCapture solver_log(
+      verbosity == Verbosity::kVerbose
+          ? SolverLogCapture::Echo([&](const std::string& line) { console.Line(line); })
+          : nullptr);
   std::vector<FrameRecord> frames;  // on_frame calls are serialised (vio_runner.h)
   options.on_frame = [&](const FrameRecord& f) {
     frames.push_back(f);
@@ -559,7 +610,9 @@ int RunRun(const RunArgs& args) {
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
   const TimingSummary q = SummarizeTimes(result.backend.solver_ms);
-  WriteSummary(result, q, args.realtime ? &realtime.realtime : nullptr, args.out + "/summary.json");
+  const SolverLogCounts solver_counts = solver_log.counts();
+  WriteSummary(result, q, args.realtime ? &realtime.realtime : nullptr, solver_counts,
+               args.out + "/summary.json");
 
   std::cout << fmt::format(
       "{} poses, {} initialization(s), {} reset(s), back end {:.1f} ms mean "
@@ -589,17 +642,7 @@ int RunRun(const RunArgs& args) {
                                rt.modules[i].dropped_overload_backend);
     }
   }
-  const std::size_t problems = source->diagnostics().Messages().size() +
-                               tracks_diag.Messages().size() + result.input.Messages().size();
-  if (args.quiet && problems > 0) {
-    std::cerr << "warning: " << problems
-              << " input problem(s) skipped (run without --quiet to list them)\n";
-  } else {
-    for (const auto& msg : source->diagnostics().Messages())
-      std::cerr << "warning: " << msg << "\n";
-    for (const auto& msg : tracks_diag.Messages()) std::cerr << "warning: " << msg << "\n";
-    for (const auto& msg : result.input.Messages()) std::cerr << "warning: " << msg << "\n";
-  }
+  PrintWarnings(verbosity, {&source->diagnostics(), &tracks_diag, &result.input}, solver_counts);
   if (result.backend.initializations == 0) {
     std::cerr << "vinsm: error: the estimator never initialized on " << args.dataset
               << " (too little motion or too few features?); no trajectory\n";

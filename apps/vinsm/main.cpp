@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "commands.h"
+#include "solver_log.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/memory.h"
 
@@ -23,6 +24,7 @@ std::string OneLine(std::string text) {
 
 int main(int argc, char** argv) {
   vinsm::TuneAllocatorForLargeBuffers();
+  vinsm::cli::InitSolverLogging(argv[0]);
   CLI::App app{"vinsm: asynchronous multi-camera + IMU visual-inertial odometry"};
   app.require_subcommand(1);
   int exit_code = 0;

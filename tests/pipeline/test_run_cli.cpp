@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -304,6 +305,101 @@ TEST_F(RunCli, ErrorsAreOneLine) {
     EXPECT_NE(r.err.find(names), std::string::npos) << args << "\n" << r.err;
     EXPECT_TRUE(r.out.empty()) << args << "\n" << r.out;
   }
+}
+
+// The integer after the first `"key": ` in summary.json (-1 when absent).
+int SummaryInt(const std::string& summary, const std::string& key) {
+  const std::size_t k = summary.find("\"" + key + "\": ");
+  return k == std::string::npos ? -1 : std::stoi(summary.substr(k + key.size() + 4));
+}
+
+// Lines of `text` that start with `prefix`.
+std::vector<std::string> LinesStartingWith(const std::string& text, const std::string& prefix) {
+  std::vector<std::string> out;
+  for (const std::string& line : Lines(text)) {
+    if (StartsWith(line, prefix)) out.push_back(line);
+  }
+  return out;
+}
+
+// The hand-held phone case of issue 22, simulated: one monocular camera, 30 Hz, stamps with
+// 3 ms jitter, held in the hand (yaw swings of +-35 deg, a few cm of translation), and a rig.yaml
+// whose T_imu_cam is 90 deg off (the camera given as facing left). Ceres' Levenberg-Marquardt
+// fails to factor a step of this near-pure-rotation window (today once, in the 8 s), and every
+// frame's stamp trips the input guard's jitter check. Neither reaches the console raw: no glog
+// line (nor glog's "Logging before InitGoogleLogging()"), one counted line per kind whose count is
+// summary.json's; --verbose lists each occurrence. About 5 s of CPU per run.
+TEST(RunCliPhoneLike, SolverAndJitterWarningsAreCountedNotPrintedRaw) {
+  const std::string dir = testing::MakeTempDir("run_cli_phone");
+  std::ofstream(dir + "/phone.yaml") << R"(name: phone_like
+description: hand-held monocular camera, mostly rotation
+seed: 1
+scene: {kind: box_room, min_corner: [-5, -5, 0], max_corner: [5, 5, 3.2], num_obstacles: 6,
+        seed: 11}
+imu: {rate_hz: 200, initial_gyro_bias: [0.002, -0.001, 0.003],
+      initial_accel_bias: [0.02, -0.03, 0.05]}
+render: {noise_sigma: 2.0}
+cameras:
+  - {id: front, type: mono, facing: front, position: [0.10, 0.0, 0.02], width: 320, height: 240,
+     hfov_deg: 70, rate_hz: 30, phase: 0.0, jitter: 0.003}
+trajectory:
+  waypoints:  # [t s, x m, y m, z m, yaw deg(, pitch deg, roll deg)]
+    - [0.0, 0.0, 0.0, 1.4, 0]
+    - [1.0, 0.0, 0.0, 1.4, 0]
+    - [2.0, 0.05, 0.02, 1.42, 35, 10, -8]
+    - [3.0, 0.0, -0.03, 1.38, -30, -10, 8]
+    - [4.0, 0.04, 0.03, 1.41, 30, 8, 10]
+    - [5.0, -0.02, 0.0, 1.39, -35, -8, -10]
+    - [6.0, 0.03, 0.02, 1.4, 25, 10, 5]
+    - [7.0, 0.0, 0.0, 1.4, -20, -5, -5]
+    - [8.0, 0.0, 0.0, 1.4, 0]
+)";
+  ASSERT_EQ(
+      RunVinsm("sim --scenario " + dir + "/phone.yaml --out " + dir + "/data", dir + "/sim.log"), 0)
+      << ReadFile(dir + "/sim.log");
+  // The given extrinsic turned by 90 deg about the body z axis: optical axis +y instead of +x.
+  std::string rig = ReadFile(dir + "/data/rig.yaml");
+  const std::string facing_front = "      - [0, 0, 1, 0.1]\n      - [-1, 0, 0, 0]\n";
+  const std::size_t at = rig.find(facing_front);
+  ASSERT_NE(at, std::string::npos) << rig;
+  rig.replace(at, facing_front.size(), "      - [1, 0, 0, 0.1]\n      - [0, 0, 1, 0]\n");
+  std::ofstream(dir + "/rig_90deg_off.yaml") << rig;
+  const std::string run = "run --rig " + dir + "/rig_90deg_off.yaml --dataset " + dir + "/data";
+
+  const std::regex glog_line(R"((^|\n)[IWEF]\d{4,8} \d\d:\d\d:\d\d\.\d{6} +\d+ [^ ]+:\d+\])");
+  const Output r = RunVinsmSplit(run + " --out " + dir + "/normal", dir + "/normal");
+  EXPECT_FALSE(std::regex_search(r.err, glog_line)) << r.err;
+  EXPECT_EQ(r.err.find("InitGoogleLogging"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("InitGoogleLogging"), std::string::npos) << r.out;
+  const std::string summary = ReadFile(dir + "/normal/summary.json");
+  const int failures = SummaryInt(summary, "solver_linear_failures");
+  const int jitter = SummaryInt(summary, "frame_jitter");
+  EXPECT_GE(failures, 1) << summary;
+  EXPECT_GT(jitter, 100) << summary;  // 240 frames with 3 ms jitter at a 33 ms period
+  const std::vector<std::string> solver_lines =
+      LinesStartingWith(r.err, "warning: solver_linear_failures: ");
+  ASSERT_EQ(solver_lines.size(), 1u) << r.err;
+  EXPECT_TRUE(StartsWith(
+      solver_lines[0], "warning: solver_linear_failures: " + std::to_string(failures) + " time(s)"))
+      << solver_lines[0];
+  EXPECT_NE(solver_lines[0].find("Linear solver failure"), std::string::npos) << solver_lines[0];
+  const std::vector<std::string> jitter_lines = LinesStartingWith(r.err, "warning: frame_jitter:");
+  ASSERT_EQ(jitter_lines.size(), 1u) << r.err;
+  EXPECT_TRUE(StartsWith(jitter_lines[0], "warning: frame_jitter: " + std::to_string(jitter) +
+                                              " warnings; the first: t = "))
+      << jitter_lines[0];
+  EXPECT_TRUE(LinesStartingWith(r.err, "warning: ceres: ").empty()) << r.err;
+  // The initializer's final message (issue 22, third bullet) is checked here once it names the
+  // failing check; today the run ends with "never initialized" and status 1.
+  EXPECT_EQ(r.code, 1) << r.err;
+
+  // --verbose: every occurrence, the solver's as "warning: ceres: file.cc:line] text".
+  const Output v = RunVinsmSplit(run + " --verbose --out " + dir + "/verbose", dir + "/verbose");
+  EXPECT_FALSE(std::regex_search(v.err, glog_line)) << v.err;
+  EXPECT_EQ(LinesStartingWith(v.err, "warning: ceres: ").size(), static_cast<std::size_t>(failures))
+      << v.err;
+  EXPECT_EQ(LinesStartingWith(v.err, "warning: frame_jitter: t = ").size(),
+            static_cast<std::size_t>(jitter));
 }
 
 // README.md's annotated rig.yaml is config/quadrotor_3cam/rig.yaml as the loader reads it

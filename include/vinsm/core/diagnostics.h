@@ -28,11 +28,17 @@ class Diagnostics {
   const std::map<std::string, std::size_t>& Counts() const { return counts_; }
   /// The first kMaxMessages messages, each prefixed by its kind.
   const std::vector<std::string>& Messages() const { return messages_; }
+  /// The first message recorded for `kind`, without the prefix ("" if none).
+  const std::string& FirstMessage(const std::string& kind) const;
+  /// One line per kind, ordered by kind: "kind: N warning(s); the first: message". What a
+  /// caller prints when a warning repeated on every frame should show once, with its count.
+  std::vector<std::string> Summary() const;
   /// Adds all counts and messages of `other` to this.
   void Merge(const Diagnostics& other);
 
  private:
   std::map<std::string, std::size_t> counts_;
+  std::map<std::string, std::string> first_;  // kept apart: messages_ stops at kMaxMessages
   std::vector<std::string> messages_;
 };
 
