@@ -9,7 +9,7 @@ namespace vinsm::cli {
 namespace {
 
 // The text Ceres 2.1 starts its linear-solver failure warning with
-// (levenberg_marquardt_strategy.cc, dogleg_strategy.cc).
+// (levenberg_marquardt_strategy.cc:115, "... Failed to compute a step: <why>").
 constexpr const char* kLinearFailure = "Linear solver failure";
 
 }  // namespace
@@ -41,13 +41,11 @@ class SolverLogCapture::Sink : public google::LogSink {
     if (severity < google::GLOG_WARNING || severity >= google::GLOG_FATAL) return;
     const std::string text(message, message_len);
     const std::string where = fmt::format("{}:{}] {}", base_filename, line, text);
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      const bool linear = text.rfind(kLinearFailure, 0) == 0;
-      std::size_t& count = linear ? counts_.linear_failures : counts_.other;
-      std::string& first = linear ? counts_.first_linear_failure : counts_.first_other;
-      if (count++ == 0) first = where;
-    }
+    const bool linear = text.rfind(kLinearFailure, 0) == 0;
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::size_t& count = linear ? counts_.linear_failures : counts_.other;
+    std::string& first = linear ? counts_.first_linear_failure : counts_.first_other;
+    if (count++ == 0) first = where;
     if (echo_) {
       echo_(fmt::format("{}: ceres: {}", severity == google::GLOG_WARNING ? "warning" : "error",
                         where));

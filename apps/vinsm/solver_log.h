@@ -30,8 +30,8 @@ struct SolverLogCounts {
 /// instead of stderr (FATAL still reaches stderr: it aborts). `echo`, when given, also receives
 /// each message as one line (`vinsm run --verbose`). Owned by the run, so the counts are that
 /// run's; at most one should be installed at a time. Thread-safe: glog calls it from whichever
-/// thread logged (the real-time driver solves on its back-end thread); `echo` is called with
-/// glog's lock held, so it must not log through glog.
+/// thread logged (the real-time driver solves on its back-end thread). `echo` calls are
+/// serialised, made with glog's lock and the capture's held: `echo` must not log through glog.
 class SolverLogCapture {
  public:
   using Echo = std::function<void(const std::string& line)>;

@@ -1,0 +1,11 @@
+# Pieces of the vinsm CLI (apps/vinsm) tested on their own. test_solver_log logs from several
+# threads at once, as the real-time driver's back end does: it carries the ctest label `tsan`.
+vinsm_add_test(test_solver_log SOURCES test_solver_log.cpp ${PROJECT_SOURCE_DIR}/apps/vinsm/solver_log.cpp
+               LIBS glog::glog)
+target_include_directories(test_solver_log PRIVATE ${PROJECT_SOURCE_DIR}/apps/vinsm)
+set(solver_log_label_script ${CMAKE_CURRENT_BINARY_DIR}/test_solver_log_label.cmake)
+file(WRITE ${solver_log_label_script}
+     "if(test_solver_log_TESTS)\n"
+     "  set_tests_properties(\${test_solver_log_TESTS} PROPERTIES LABELS tsan)\n"
+     "endif()\n")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${solver_log_label_script})
