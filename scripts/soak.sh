@@ -19,6 +19,13 @@ work=${WORK:-../soak-work}
 build=${BUILD:-build}
 duration=${DURATION:-600}
 sample_s=${SAMPLE_S:-10}
+# demo.sh configures build/ without benchmarks; test.sh's Release stage builds them.
+if [[ ! -x $build/bin/bench_soak ]]; then
+  echo "soak.sh: $build/bin/bench_soak not found: configure $build with" \
+    "-DVINSM_BUILD_BENCHMARKS=ON and build bench_soak (VINSM_STAGES=release bash scripts/test.sh" \
+    "does both)" >&2
+  exit 2
+fi
 mkdir -p "$work"
 
 # ci_flight up to its trajectory, the repeated loop, ci_flight's estimator settings.
