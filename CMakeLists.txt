@@ -53,7 +53,7 @@ target_include_directories(vinsm SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 set_target_properties(vinsm PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Each pipeline stage adds its own sources (src/<module>/CMakeLists.txt).
-foreach(module core camera config io imu eval sim frontend coordinator pipeline backend)
+foreach(module core camera config io io_ros2 imu eval sim frontend coordinator pipeline backend)
   add_subdirectory(src/${module})
 endforeach()
 

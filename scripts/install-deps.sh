@@ -15,6 +15,7 @@ done
 
 packages=(
   build-essential cmake git pkg-config
+  libsqlite3-dev libzstd-dev liblz4-dev  # ROS 2 bags (rosbag2 SQLite3, MCAP chunks)
   libeigen3-dev libceres-dev libopencv-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libspdlog-dev libfmt-dev
   python3-matplotlib python3-numpy

@@ -12,7 +12,7 @@ function(vinsm_add_test name)
 endfunction()
 
 vinsm_add_test(test_core SOURCES core/test_geometry.cpp core/test_diagnostics.cpp)
-foreach(module camera config io imu eval sim io_rosbag backend frontend coordinator pipeline apps)
+foreach(module camera config io io_ros2 imu eval sim io_rosbag backend frontend coordinator pipeline apps)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <map>
 #include <tuple>
 #include <utility>
@@ -20,6 +19,7 @@
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/image_decode.h"
+#include "vinsm/io/stamp_match.h"
 
 namespace vinsm {
 namespace {
@@ -27,7 +27,7 @@ namespace {
 using rosbag_detail::ReadRaw;
 using rosbag_detail::ToNs;
 
-constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+constexpr std::size_t kNone = kNoMatch;
 
 enum class Role { kImu, kImage, kImageRight, kDepth };
 
@@ -77,37 +77,15 @@ bool HeaderStamp(const std::vector<std::uint8_t>& raw, std::int64_t* t_ns) {
   return true;
 }
 
-// For each element of `a` (sorted by stamp) the index of its partner in `b` (sorted by stamp),
-// or kNone: the nearest stamp within tol_ns, one-to-one (a `b` wanted by several goes to the
-// nearest, the earlier one at equal distance).
+// For each element of `a` (sorted by stamp) the index of its partner in `b`, or kNone.
 std::vector<std::size_t> MatchNearest(const std::vector<ImageRef>& a,
                                       const std::vector<ImageRef>& b, std::int64_t tol_ns) {
-  std::vector<std::size_t> partner(a.size(), kNone);
-  std::size_t j = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    while (j + 1 < b.size() && b[j + 1].t_ns <= a[i].t_ns) ++j;
-    std::size_t best = kNone;
-    std::int64_t best_dt = tol_ns;
-    for (std::size_t k = j; k < std::min(j + 2, b.size()); ++k) {
-      const std::int64_t dt = std::abs(b[k].t_ns - a[i].t_ns);
-      if (dt <= best_dt && (best == kNone || dt < best_dt)) {
-        best = k;
-        best_dt = dt;
-      }
-    }
-    partner[i] = best;
-  }
-  std::vector<std::size_t> winner(b.size(), kNone);
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (partner[i] == kNone) continue;
-    std::size_t& w = winner[partner[i]];
-    const auto dt = [&](std::size_t ai) { return std::abs(b[partner[ai]].t_ns - a[ai].t_ns); };
-    if (w == kNone || dt(i) < dt(w)) w = i;
-  }
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (partner[i] != kNone && winner[partner[i]] != i) partner[i] = kNone;
-  }
-  return partner;
+  const auto stamps = [](const std::vector<ImageRef>& refs) {
+    std::vector<std::int64_t> t(refs.size());
+    for (std::size_t i = 0; i < refs.size(); ++i) t[i] = refs[i].t_ns;
+    return t;
+  };
+  return MatchNearestStamps(stamps(a), stamps(b), tol_ns);
 }
 
 class RosbagSource : public MeasurementSource {
