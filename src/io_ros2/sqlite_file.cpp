@@ -7,6 +7,8 @@
 
 #include <algorithm>
 
+#include <yaml-cpp/yaml.h>
+
 #include "storage.h"
 #include "vinsm/core/error.h"
 
@@ -179,7 +181,27 @@ class SqliteFile : public StorageFile {
     return s;
   }
 
-  std::map<std::string, std::string> Metadata() override { return {}; }
+  // custom_data of the metadata YAML that newer writers store in a `metadata` table.
+  std::map<std::string, std::string> Metadata() override {
+    std::map<std::string, std::string> m;
+    sqlite3_stmt* stmt = nullptr;
+    if (sqlite3_prepare_v2(db_, "SELECT metadata FROM metadata ORDER BY id DESC LIMIT 1", -1, &stmt,
+                           nullptr) == SQLITE_OK &&
+        sqlite3_step(stmt) == SQLITE_ROW) {
+      const unsigned char* text = sqlite3_column_text(stmt, 0);
+      try {
+        const YAML::Node custom =
+            YAML::Load(text ? reinterpret_cast<const char*>(text)
+                            : "")["rosbag2_bagfile_information"]["custom_data"];
+        if (custom && custom.IsMap()) {
+          for (const auto& kv : custom) m[kv.first.as<std::string>()] = kv.second.as<std::string>();
+        }
+      } catch (const YAML::Exception&) {  // unreadable metadata: the bag has no stored entries
+      }
+    }
+    sqlite3_finalize(stmt);
+    return m;
+  }
 
   std::map<std::string, TopicDecl> Declared() override {
     std::map<std::string, TopicDecl> d;
