@@ -8,3 +8,7 @@ foreach(src ${VINSM_BENCH_SOURCES})
   # Benchmarks share the tests' synthetic-image helpers (tests/test_images.h).
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 endforeach()
+
+# Not a Google Benchmark: peak memory of the ROS 2 reader on a large MCAP (docs/BENCHMARKS.md).
+add_executable(ros2_bag_memory ros2_bag_memory.cpp)
+target_link_libraries(ros2_bag_memory PRIVATE vinsm vinsm_warnings)

@@ -87,6 +87,10 @@ run_fuzzers() {
   local bin="$fuzz_dir/bin" failed=0 target dict
   mkdir -p "$fuzz_dir/artifacts"
   for target in $(cd fuzz/corpus && ls); do
+    if [[ ! -x $bin/$target ]]; then  # fuzz_rosbag needs ROS 1 (fuzz/CMakeLists.txt)
+      echo "-- $target: not built in this configuration, skipped"
+      continue
+    fi
     # The seed corpus in the repo is read only; new inputs go to a scratch corpus in the build.
     mkdir -p "$fuzz_dir/work/$target"
     dict=()

@@ -1,6 +1,6 @@
 find_package(CLI11 REQUIRED)
 file(GLOB _cmd_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
-add_executable(vinsm_cli main.cpp ${_cmd_sources})
+add_executable(vinsm_cli main.cpp bag_input.cpp ${_cmd_sources})
 set_target_properties(vinsm_cli PROPERTIES OUTPUT_NAME vinsm)
 target_link_libraries(vinsm_cli PRIVATE vinsm CLI11::CLI11 vinsm_warnings)
 if(TARGET vinsm_rosbag)

@@ -10,11 +10,13 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <fmt/format.h>
 
+#include "bag_input.h"
 #include "commands.h"
 #include "vinsm/core/error.h"
 #include "vinsm/eval/evaluate.h"
@@ -52,8 +54,44 @@ struct UsageError : Error {
   using Error::Error;
 };
 
+// Warns about skipped poses/lines on stderr: counts, then the first messages.
+void PrintSkipped(const std::string& path, const Diagnostics& diag) {
+  if (diag.Total() == 0) return;
+  std::string counts;
+  for (const auto& [kind, n] : diag.Counts()) {
+    counts += fmt::format("{}{} {}", counts.empty() ? "" : ", ", n, kind);
+  }
+  std::cerr << fmt::format("warning: {}: skipped {}\n", path, counts);
+  const std::size_t shown = std::min<std::size_t>(diag.Messages().size(), 3);
+  for (std::size_t i = 0; i < shown; ++i) std::cerr << "  " << diag.Messages()[i] << "\n";
+}
+
+// A bag given as PATH (its only pose topic) or PATH:TOPIC; nullopt for a trajectory file.
+std::optional<Trajectory> LoadFromBag(const std::string& arg, const std::string& format_name,
+                                      const std::string& times_path) {
+  std::string path = arg;
+  std::string topic;
+  BagKind kind = DetectBag(arg);
+  if (const auto colon = arg.rfind(':'); kind == BagKind::kNone && colon != std::string::npos) {
+    kind = DetectBag(arg.substr(0, colon));
+    path = arg.substr(0, colon);
+    topic = arg.substr(colon + 1);
+  }
+  if (kind == BagKind::kNone) return std::nullopt;
+  if (!format_name.empty() || !times_path.empty()) {
+    throw UsageError(fmt::format("{}: a bag takes no trajectory format or times file", arg));
+  }
+  if (topic.empty()) topic = OnlyPoseTopic(path, kind);
+  Diagnostics diag;
+  Trajectory trajectory = ReadBagPoses(path, kind, topic, &diag);
+  PrintSkipped(arg, diag);
+  if (trajectory.empty()) throw Error(fmt::format("{}: no valid poses on {}", path, topic));
+  return trajectory;
+}
+
 Trajectory Load(const std::string& path, const std::string& format_name,
                 const std::string& times_path, const char* role) {
+  if (auto from_bag = LoadFromBag(path, format_name, times_path)) return std::move(*from_bag);
   if (!fs::is_regular_file(path))
     throw UsageError(fmt::format("{} file not found: {}", role, path));
   TrajectoryFormat format = TrajectoryFormat::kTum;
@@ -232,8 +270,10 @@ void RegisterEval(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand(
       "eval",
       "Trajectory accuracy: APE and RPE of an estimate against a reference (evo semantics)");
-  cmd->add_option("--gt", args->gt, "reference trajectory file")->required();
-  cmd->add_option("--est", args->est, "estimated trajectory file")->required();
+  cmd->add_option("--gt", args->gt,
+                  "reference trajectory file, or a bag as BAG or BAG:TOPIC (pose/odometry topic)")
+      ->required();
+  cmd->add_option("--est", args->est, "estimated trajectory file, or BAG / BAG:TOPIC")->required();
   cmd->add_option("--gt-format", args->gt_format,
                   "tum|euroc|kitti (default: from extension, .tum/.txt tum, .csv euroc)");
   cmd->add_option("--est-format", args->est_format, "tum|euroc|kitti (default: from extension)");

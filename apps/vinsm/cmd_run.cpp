@@ -17,6 +17,7 @@
 #include <spdlog/sinks/base_sink.h>
 #include <spdlog/spdlog.h>
 
+#include "bag_input.h"
 #include "commands.h"
 #include "timing_summary.h"
 #include "vinsm/config/estimator_config.h"
@@ -30,9 +31,6 @@
 #include "vinsm/io/trajectory.h"
 #include "vinsm/pipeline/realtime_runner.h"
 #include "vinsm/pipeline/vio_runner.h"
-#ifdef VINSM_HAVE_ROSBAG
-#include "vinsm/io_rosbag/rosbag_reader.h"
-#endif
 
 namespace vinsm::cli {
 namespace {
@@ -52,8 +50,6 @@ struct RunArgs {
   double realtime_speed = 1.0;
   bool solve_every_frame = false;
 };
-
-bool IsBag(const std::string& path) { return std::filesystem::path(path).extension() == ".bag"; }
 
 // "0,2" or "front,down" -> module indices of the rig.
 std::vector<int> ParseCameras(const std::string& text, const RigConfig& rig) {
@@ -481,26 +477,16 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
 }
 
 int RunRun(const RunArgs& args) {
-  const bool bag = IsBag(args.dataset);
-  if (bag && args.rig.empty()) throw Error(args.dataset + ": a bag needs --rig rig.yaml");
-  const RigConfig rig =
-      bag ? LoadRigConfig(args.rig) : ResolveRigForDataset(args.dataset, args.rig);
-  std::string config_path = args.config;
-  if (config_path.empty() && !bag && std::filesystem::exists(args.dataset + "/estimator.yaml")) {
-    config_path = args.dataset + "/estimator.yaml";
-  }
-  EstimatorConfig config =
-      config_path.empty() ? EstimatorConfig{} : LoadEstimatorConfig(config_path);
+  const BagKind bag = DetectBag(args.dataset);
+  RunInputs inputs = ResolveRunInputs(args.dataset, args.rig, args.config);
+  const RigConfig& rig = inputs.rig;
+  EstimatorConfig& config = inputs.config;
   if (args.no_allocation) config.coordinator.allocation_enabled = false;
   if (args.no_priority) config.coordinator.priority_enabled = false;
 
   std::unique_ptr<MeasurementSource> source;
-  if (bag) {
-#ifdef VINSM_HAVE_ROSBAG
-    source = OpenRosbagDataset(args.dataset, rig);
-#else
-    throw Error(args.dataset + ": this build has no ROS bag support (ROS 1 packages not found)");
-#endif
+  if (bag != BagKind::kNone) {
+    source = OpenBagDataset(args.dataset, bag, rig);
   } else if (!args.tracks.empty()) {
     // Vision comes from the tracks file: the camera folders need no images (nor data.csv).
     RigConfig imu_only = rig;
@@ -520,6 +506,8 @@ int RunRun(const RunArgs& args) {
   if (args.realtime && !args.tracks.empty()) {
     throw Error("--realtime plays camera images through the front ends; it cannot use --tracks");
   }
+  // After the argument checks, so that an error stays the only line on stderr.
+  if (!args.quiet) PrintRunInputs(inputs, std::cerr);
   CountingSource counted(source.get());
   std::vector<int> all_cameras(rig.modules.size());
   std::iota(all_cameras.begin(), all_cameras.end(), 0);
@@ -613,9 +601,14 @@ int RunRun(const RunArgs& args) {
 void RegisterRun(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<RunArgs>();
   auto* cmd = app.add_subcommand("run", "Run the estimator on a dataset folder or a ROS bag");
-  cmd->add_option("--dataset", args->dataset, "ASL/EuRoC dataset folder or .bag")->required();
-  cmd->add_option("--rig", args->rig, "rig.yaml (default: DIR/rig.yaml or EuRoC sensor.yaml)");
-  cmd->add_option("--config", args->config, "estimator.yaml (default: DIR/estimator.yaml)");
+  cmd->add_option(
+         "--dataset", args->dataset,
+         "ASL/EuRoC dataset folder, ROS 1 .bag, or ROS 2 bag (rosbag2 folder, .mcap, .db3)")
+      ->required();
+  cmd->add_option("--rig", args->rig,
+                  "rig.yaml (default: DIR/rig.yaml or EuRoC sensor.yaml; a bag's stored rig.yaml)");
+  cmd->add_option("--config", args->config,
+                  "estimator.yaml (default: DIR/estimator.yaml; a bag's stored estimator.yaml)");
   cmd->add_option("--out", args->out,
                   "output folder (trajectory.tum, imu_rate.tum, states.csv, frames.csv, "
                   "summary.json)")

@@ -1,5 +1,8 @@
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <variant>
 
@@ -9,6 +12,7 @@
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
 #include "vinsm/io/asl.h"
+#include "vinsm/io_ros2/ros2_writer.h"
 #ifdef VINSM_HAVE_ROSBAG
 #include "vinsm/io_rosbag/rosbag_writer.h"
 #endif
@@ -29,44 +33,57 @@ struct SimArgs {
   std::string tracks_out;
   sim::IdealTracksOptions tracks;
   std::string bag;
+  std::string bag_format;
   bool overwrite = false;
   bool list = false;
   bool print = false;
 };
 
-// The dataset just written, as a ROS 1 bag (docs/ROS.md): it is read back through the ASL reader
+// Reads a whole small text file (the dataset's rig.yaml / estimator.yaml).
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path + ": cannot read");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The dataset just written, as a bag (docs/ROS.md): it is read back through the ASL reader
 // (lossless PNG, shortest round-trip numbers), so `vinsm run` gives the same input either way.
 // IMU on rig.imu.topic (frame "imu"), images on each module's topics (mono8 / 16UC1; frames
 // "<id>_cam0", "<id>_cam1"), ground truth as nav_msgs/Odometry on /ground_truth (frame
-// "world_gt": the simulator's world, not the estimator's). Receive time = stamp.
-#ifdef VINSM_HAVE_ROSBAG
-void WriteSimBag(const std::string& dataset_dir, const std::string& bag_path) {
+// "world_gt": the simulator's world, not the estimator's). Receive time = stamp. The dataset's
+// rig.yaml and estimator.yaml are stored in the bag, so that `vinsm run` on it needs neither.
+// Writer: RosbagWriter or Ros2BagWriter (the same interface).
+template <class Writer>
+void WriteSimBag(const std::string& dataset_dir, const std::string& bag_path, Writer* writer) {
   const RigConfig rig = LoadRigConfig(dataset_dir + "/rig.yaml");
-  RosbagWriter writer(bag_path);
+  writer->SetMetadata({{"rig.yaml", ReadText(dataset_dir + "/rig.yaml")},
+                       {"estimator.yaml", ReadText(dataset_dir + "/estimator.yaml")}});
   auto source = OpenAslDataset(dataset_dir, rig);
   std::size_t imu = 0, frames = 0;
   while (auto m = source->Next()) {
     if (const auto* s = std::get_if<ImuSample>(&*m)) {
-      writer.WriteImu(rig.imu.topic, *s, "imu");
+      writer->WriteImu(rig.imu.topic, *s, "imu");
       ++imu;
       continue;
     }
     const auto& f = std::get<CameraFrame>(*m);
     const ModuleCalib& mod = rig.modules[static_cast<std::size_t>(f.module)];
-    writer.WriteImage(mod.image_topic, f.t_ns, f.image, mod.id + "_cam0");
+    writer->WriteImage(mod.image_topic, f.t_ns, f.image, mod.id + "_cam0");
     if (!f.image_right.empty()) {
-      writer.WriteImage(mod.image_topic_right, f.t_ns, f.image_right, mod.id + "_cam1");
+      writer->WriteImage(mod.image_topic_right, f.t_ns, f.image_right, mod.id + "_cam1");
     }
-    if (!f.depth.empty()) writer.WriteImage(mod.depth_topic, f.t_ns, f.depth, mod.id + "_cam0");
+    if (!f.depth.empty()) writer->WriteImage(mod.depth_topic, f.t_ns, f.depth, mod.id + "_cam0");
     ++frames;
   }
   Diagnostics diag;
   const std::vector<GroundTruthState> truth =
       ReadAslGroundTruth(dataset_dir + "/mav0/state_groundtruth_estimate0/data.csv", &diag);
   for (const GroundTruthState& g : truth) {
-    writer.WriteOdometry("/ground_truth", g.t_ns, g.T_w_b, g.v_w, "world_gt", "imu_gt");
+    writer->WriteOdometry("/ground_truth", g.t_ns, g.T_w_b, g.v_w, "world_gt", "imu_gt");
   }
-  writer.Close();
+  writer->Close();
   if (source->diagnostics().Total() + diag.Total() > 0) {
     throw Error(bag_path + ": the simulator output did not read back cleanly (" +
                 std::to_string(source->diagnostics().Total() + diag.Total()) + " warnings)");
@@ -74,7 +91,33 @@ void WriteSimBag(const std::string& dataset_dir, const std::string& bag_path) {
   std::cout << fmt::format("sim: bag -> {} ({} IMU messages, {} frames, {} ground-truth poses)\n",
                            bag_path, imu, frames, truth.size());
 }
+
+// --bag PATH with --bag-format: ros1 (.bag), mcap (.mcap) or sqlite3 (a rosbag2 folder); the
+// default is by PATH: .bag ROS 1, otherwise MCAP.
+void WriteBag(const std::string& dataset_dir, const std::string& bag_path,
+              const std::string& format_arg) {
+  const std::string ext = std::filesystem::path(bag_path).extension().string();
+  const std::string format = !format_arg.empty() ? format_arg : ext == ".bag" ? "ros1" : "mcap";
+  if (format == "ros1") {
+#ifdef VINSM_HAVE_ROSBAG
+    RosbagWriter writer(bag_path);
+    WriteSimBag(dataset_dir, bag_path, &writer);
+#else
+    throw Error("sim: --bag " + bag_path +
+                ": this build has no ROS 1 bag support (ROS 1 "
+                "packages not found); write .mcap or --bag-format sqlite3 instead");
 #endif
+    return;
+  }
+  Ros2WriterOptions options;
+  if (format == "sqlite3") {
+    options.storage = Ros2Storage::kSqlite3;
+  } else if (format != "mcap") {
+    throw Error("sim: --bag-format '" + format + "': expected ros1, mcap or sqlite3");
+  }
+  Ros2BagWriter writer(bag_path, options);
+  WriteSimBag(dataset_dir, bag_path, &writer);
+}
 
 void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
   if (args.list) {
@@ -91,11 +134,6 @@ void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
     return;
   }
   if (args.out.empty()) throw Error("sim: --out DIR is required");
-#ifndef VINSM_HAVE_ROSBAG
-  if (!args.bag.empty()) {
-    throw Error("sim: --bag: this build has no ROS bag support (ROS 1 packages not found)");
-  }
-#endif
   const sim::Scenario scenario = sim::LoadScenario(args.scenario);
   sim::SimOptions options;
   options.out_dir = args.out;
@@ -124,9 +162,7 @@ void RunSim(const SimArgs& args, CLI::App* cmd, int* exit_code) {
   }
   std::cout << fmt::format("  imu rows {}, ground-truth rows {}, events {}\n", report.imu_rows,
                            report.ground_truth_rows, report.events);
-#ifdef VINSM_HAVE_ROSBAG
-  if (!args.bag.empty()) WriteSimBag(args.out, args.bag);
-#endif
+  if (!args.bag.empty()) WriteBag(args.out, args.bag, args.bag_format);
   if (!args.tracks_out.empty()) {
     const sim::IdealTracksReport tracks =
         sim::WriteIdealTracks(scenario, options, args.tracks, args.tracks_out);
@@ -166,7 +202,10 @@ void RegisterSim(CLI::App& app, int* exit_code) {
                   "ideal-track features per frame and camera (default: FN / cameras)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--bag", args->bag,
-                  "also write the dataset as a ROS 1 bag (sensor_msgs/Imu, Image; docs/ROS.md)");
+                  "also write the dataset as a bag with its rig and config (sensor_msgs Imu, "
+                  "Image; .bag: ROS 1, else ROS 2 MCAP; docs/ROS.md)");
+  cmd->add_option("--bag-format", args->bag_format,
+                  "ros1, mcap or sqlite3 (a rosbag2 folder; default: by the --bag extension)");
   cmd->add_flag("--overwrite", args->overwrite, "replace an earlier run's files in --out");
   cmd->add_flag("--list", args->list, "list the built-in presets");
   cmd->add_flag("--print", args->print, "print the YAML of the preset named by --scenario");

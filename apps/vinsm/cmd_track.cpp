@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "bag_input.h"
 #include "commands.h"
 #include "timing_summary.h"
 #include "vinsm/config/estimator_config.h"
@@ -99,19 +100,16 @@ void WriteFrame(const TrackedFrame& tf, const RigConfig& rig, JsonWriter* json) 
 }
 
 int RunTrack(const TrackArgs& args) {
-  const RigConfig rig = ResolveRigForDataset(args.dataset, args.rig);
-  std::string config_path = args.config;
-  if (config_path.empty() && std::filesystem::exists(args.dataset + "/estimator.yaml")) {
-    config_path = args.dataset + "/estimator.yaml";
-  }
-  EstimatorConfig config =
-      config_path.empty() ? EstimatorConfig{} : LoadEstimatorConfig(config_path);
-  ValidateAgainstRig(config, static_cast<int>(rig.modules.size()));
+  const BagKind bag = DetectBag(args.dataset);
+  const RunInputs inputs = ResolveRunInputs(args.dataset, args.rig, args.config);
+  PrintRunInputs(inputs, std::cerr);
+  const RigConfig& rig = inputs.rig;
+  const EstimatorConfig& config = inputs.config;
   if (!args.viz.empty()) std::filesystem::create_directories(args.viz);
   if (config.sequential) cv::setNumThreads(1);
 
-  AslReaderOptions reader_options;
-  auto source = OpenAslDataset(args.dataset, rig, reader_options);
+  auto source = bag != BagKind::kNone ? OpenBagDataset(args.dataset, bag, rig)
+                                      : OpenAslDataset(args.dataset, rig, AslReaderOptions{});
 
   std::vector<TrackedFrame> results;
   auto keep = [&](TrackedFrame&& tf) { results.push_back(std::move(tf)); };
@@ -195,7 +193,10 @@ int RunTrack(const TrackArgs& args) {
 void RegisterTrack(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<TrackArgs>();
   auto* cmd = app.add_subcommand("track", "Run the front ends and the coordinator on a dataset");
-  cmd->add_option("--dataset", args->dataset, "ASL/EuRoC dataset folder")->required();
+  cmd->add_option(
+         "--dataset", args->dataset,
+         "ASL/EuRoC dataset folder, ROS 1 .bag, or ROS 2 bag (rosbag2 folder, .mcap, .db3)")
+      ->required();
   cmd->add_option("--rig", args->rig, "rig.yaml (default: DIR/rig.yaml or EuRoC sensor.yaml)");
   cmd->add_option("--config", args->config, "estimator.yaml (default: DIR/estimator.yaml)");
   cmd->add_option("--out", args->out, "output JSON")->required();

@@ -12,6 +12,7 @@
 #include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/Imu.h>
+#include <std_msgs/String.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "bag_common.h"
@@ -24,6 +25,9 @@ struct RosbagWriter::Impl {
   rosbag::Bag bag;
   std::map<std::string, std::uint32_t> seq;  // next header.seq per topic
   bool open = false;
+  std::map<std::string, std::string> metadata;  // SetMetadata entries, written by Close()
+  ros::Time first;                              // earliest receive time written
+  bool any = false;
   // Reused between messages: images are the bulk of a bag.
   sensor_msgs::Image image;
   sensor_msgs::CompressedImage compressed;
@@ -42,6 +46,8 @@ struct RosbagWriter::Impl {
   void Write(const std::string& topic, const Msg& msg, std::optional<std::int64_t> receive_t_ns) {
     const ros::Time receive =
         receive_t_ns ? rosbag_detail::ToRosTime(*receive_t_ns, Where(topic)) : msg.header.stamp;
+    if (!any || receive < first) first = receive;
+    any = true;
     try {
       bag.write(topic, receive, msg);
     } catch (const rosbag::BagException& e) {
@@ -94,10 +100,21 @@ RosbagWriter::~RosbagWriter() {
   }
 }
 
+void RosbagWriter::SetMetadata(const std::map<std::string, std::string>& entries) {
+  for (const auto& [k, v] : entries) impl_->metadata[k] = v;
+}
+
 void RosbagWriter::Close() {
   if (!impl_->open) return;
   impl_->open = false;
   try {
+    // At the bag's start time, so that it does not extend the bag's time span.
+    const ros::Time t = impl_->any ? impl_->first : ros::Time(0, 1);
+    for (const auto& [name, text] : impl_->metadata) {
+      std_msgs::String msg;
+      msg.data = name + "\n" + text;
+      impl_->bag.write(kRosbagMetadataTopic, t, msg);
+    }
     impl_->bag.close();
   } catch (const rosbag::BagException& e) {
     throw Error(impl_->path + ": cannot close bag (" + e.what() + ")");

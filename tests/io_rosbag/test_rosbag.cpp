@@ -812,5 +812,55 @@ TEST(RosbagWriter, RejectsWhatItCannotWrite) {
   EXPECT_TRUE(Has(ErrorOf([&] { RosbagWriter x(bad_dir); }), bad_dir));
 }
 
+TEST(RosbagInfo, EvoBagInfoAgreesWithTheRosbagApi) {
+  VINSM_REQUIRE_SHARED_DATA(data);
+  const std::string bag = EvoBag();
+  if (bag.empty()) GTEST_SKIP() << "rosbag/evo_ROS_example.bag absent from " << data;
+  const BagInfo info = ReadRosbagInfo(bag);
+  EXPECT_EQ(info.storage, "ros1");
+  EXPECT_EQ(info.files, std::vector<std::string>{"evo_ROS_example.bag"});
+  EXPECT_EQ(info.compression, "none");
+  rosbag::Bag b(bag);
+  rosbag::View all(b);
+  EXPECT_EQ(info.messages, all.size());
+  EXPECT_EQ(info.start_ns, static_cast<std::int64_t>(all.getBeginTime().toNSec()));
+  EXPECT_EQ(info.end_ns, static_cast<std::int64_t>(all.getEndTime().toNSec()));
+  const auto topics = ListRosbagTopics(bag);
+  ASSERT_EQ(info.topics.size(), topics.size());
+  for (std::size_t i = 0; i < topics.size(); ++i) {
+    EXPECT_EQ(info.topics[i].name, topics[i].topic);
+    EXPECT_EQ(info.topics[i].type, topics[i].datatype);
+    EXPECT_EQ(info.topics[i].count, topics[i].messages);
+  }
+}
+
+// The bag carries its rig: entries written by SetMetadata come back, and the compression of the
+// chunks is read from their record headers.
+TEST(RosbagInfo, MetadataAndCompressionRoundTrip) {
+  const std::string dir = testing::MakeTempDir("rosbag_metadata");
+  const std::map<std::string, std::string> entries = {{"rig.yaml", "imu:\n  topic: /imu0\n"},
+                                                      {"estimator.yaml", "sequential: true\n"}};
+  for (const auto& [c, name] :
+       std::vector<std::pair<RosbagCompression, std::string>>{{RosbagCompression::kNone, "none"},
+                                                              {RosbagCompression::kLz4, "lz4"},
+                                                              {RosbagCompression::kBz2, "bz2"}}) {
+    SCOPED_TRACE(name);
+    const std::string path = dir + "/" + name + ".bag";
+    {
+      RosbagWriter w(path, c);
+      w.SetMetadata(entries);
+      ImuSample s;
+      s.t_ns = 5000000000;
+      w.WriteImu("/imu0", s, "imu");
+    }
+    EXPECT_EQ(ReadRosbagMetadata(path), entries);
+    const BagInfo info = ReadRosbagInfo(path);
+    EXPECT_EQ(info.compression, name);
+    EXPECT_EQ(info.messages, 3u);  // the IMU message and the two entries
+    EXPECT_EQ(info.start_ns, 5000000000);
+    EXPECT_EQ(info.end_ns, 5000000000);  // entries are stamped at the bag's start
+  }
+}
+
 }  // namespace
 }  // namespace vinsm

@@ -9,6 +9,7 @@
 
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/diagnostics.h"
+#include "vinsm/io/bag_info.h"
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
 
@@ -30,24 +31,6 @@ struct Ros2ReaderOptions {
   std::size_t max_chunk_bytes = std::size_t{1} << 30;
 };
 
-/// One topic of a bag.
-struct BagTopicInfo {
-  std::string name;
-  std::string type;  ///< as recorded, e.g. "sensor_msgs/msg/Imu"
-  std::uint64_t count = 0;
-};
-
-/// What `vinsm info --bag` prints.
-struct BagInfo {
-  std::string storage;             ///< "sqlite3", "mcap" or "ros1"
-  std::vector<std::string> files;  ///< file names, in reading order
-  std::string compression;         ///< "none", "zstd", "lz4", "zstd (message)", "bz2", ...
-  std::int64_t start_ns = 0;       ///< earliest receive (log) time; 0 for an empty bag
-  std::int64_t end_ns = 0;         ///< latest receive time
-  std::uint64_t messages = 0;
-  std::vector<BagTopicInfo> topics;  ///< sorted by name
-};
-
 /// True for paths the ROS 2 reader handles: an .mcap or .db3 file, or a folder holding a
 /// metadata.yaml with rosbag2_bagfile_information or .mcap / .db3 files.
 bool IsRos2Bag(const std::string& path);
@@ -61,7 +44,8 @@ BagInfo ReadRos2BagInfo(const std::string& path, const Ros2ReaderOptions& option
 /// rosbag_reader.h). One pass indexes the rig topics (stamps, IMU values, where each image lives);
 /// images are read again only when delivered, MCAP chunk by chunk and SQLite by row, so memory
 /// grows with the message count, not the file size. Extra warning kinds: "bad_stamp" (nanosec
-/// >= 1e9), "damaged_file" (a truncated or undecodable MCAP record or chunk ends that file).
+/// >= 1e9), "damaged_file" (a truncated MCAP record ends that file; an undecodable chunk is
+/// skipped).
 /// Throws vinsm::Error naming the path for an unreadable bag, a rig topic with another type or a
 /// serialization other than CDR, and when none of the rig's topics is in the bag.
 std::unique_ptr<MeasurementSource> OpenRos2Dataset(const std::string& path, const RigConfig& rig,

@@ -1,12 +1,14 @@
 #pragma once
 
 #include <cstddef>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/diagnostics.h"
+#include "vinsm/io/bag_info.h"
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
 
@@ -25,6 +27,15 @@ struct RosbagTopic {
 /// Lists the topics of a bag, sorted by name. Throws vinsm::Error naming the path when the file
 /// is missing or is not a ROS 1 bag.
 std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path);
+
+/// Storage "ros1", the bag file, chunk compression(s) ("none", "lz4", "bz2"; read from the chunk
+/// record headers), receive-time span and topics, for `vinsm info --bag`. Throws vinsm::Error as
+/// ListRosbagTopics.
+BagInfo ReadRosbagInfo(const std::string& bag_path);
+
+/// The entries a RosbagWriter stored with SetMetadata (std_msgs/String "NAME\nTEXT" messages on
+/// /vinsm/metadata); empty when the bag has none. Throws vinsm::Error as ListRosbagTopics.
+std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_path);
 
 /// Options of the bag reader.
 struct RosbagReaderOptions {

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -12,6 +13,9 @@
 #include "vinsm/core/types.h"
 
 namespace vinsm {
+
+/// The connection on which RosbagWriter::SetMetadata stores its entries.
+constexpr char kRosbagMetadataTopic[] = "/vinsm/metadata";
 
 /// Chunk compression of a written bag (rosbag record's default is none).
 enum class RosbagCompression { kNone, kLz4, kBz2 };
@@ -53,6 +57,10 @@ class RosbagWriter {
                      const Eigen::Vector3d& v_w, const std::string& frame_id,
                      const std::string& child_frame_id,
                      std::optional<std::int64_t> receive_t_ns = {});
+  /// Text entries stored with the bag (e.g. "rig.yaml" -> text), written on Close as
+  /// std_msgs/String messages "NAME\nTEXT" on kRosbagMetadataTopic at the bag's start time, and
+  /// read back by ReadRosbagMetadata.
+  void SetMetadata(const std::map<std::string, std::string>& entries);
   /// Writes the index and closes the file (also done by the destructor, which swallows errors).
   /// Throws vinsm::Error naming the path if closing fails. No writes may follow.
   void Close();
