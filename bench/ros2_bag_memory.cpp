@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
@@ -32,24 +33,26 @@ long PeakRssMb() {
 
 int Write(const std::string& dataset, const std::string& out, int repeats) {
   const vinsm::RigConfig rig = vinsm::LoadRigConfig(dataset + "/rig.yaml");
+  // Decoded once (PNG decoding is the slow part), written REPEATS times.
+  std::vector<vinsm::Measurement> all;
+  auto source = vinsm::OpenAslDataset(dataset, rig);
+  while (auto m = source->Next()) all.push_back(std::move(*m));
+  if (all.empty()) throw vinsm::Error(dataset + ": no measurements");
+  const std::int64_t span =
+      vinsm::MeasurementTime(all.back()) - vinsm::MeasurementTime(all.front()) + 5000000;
   vinsm::Ros2BagWriter writer(out);
   std::size_t messages = 0;
-  std::int64_t shift = 0;
   for (int r = 0; r < repeats; ++r) {
-    auto source = vinsm::OpenAslDataset(dataset, rig);
-    std::int64_t first = -1;
-    std::int64_t last = 0;
-    while (auto m = source->Next()) {
-      const std::int64_t t = vinsm::MeasurementTime(*m);
-      if (first < 0) first = t;
-      last = t;
-      if (auto* s = std::get_if<vinsm::ImuSample>(&*m)) {
-        s->t_ns += shift;
-        writer.WriteImu(rig.imu.topic, *s, "imu");
+    const std::int64_t shift = r * span;  // the next copy starts 5 ms after this one ends
+    for (const vinsm::Measurement& m : all) {
+      if (const auto* s = std::get_if<vinsm::ImuSample>(&m)) {
+        vinsm::ImuSample shifted = *s;
+        shifted.t_ns += shift;
+        writer.WriteImu(rig.imu.topic, shifted, "imu");
         ++messages;
         continue;
       }
-      const auto& f = std::get<vinsm::CameraFrame>(*m);
+      const auto& f = std::get<vinsm::CameraFrame>(m);
       const vinsm::ModuleCalib& mod = rig.modules[static_cast<std::size_t>(f.module)];
       writer.WriteImage(mod.image_topic, f.t_ns + shift, f.image, mod.id + "_cam0");
       if (!f.image_right.empty()) {
@@ -60,7 +63,6 @@ int Write(const std::string& dataset, const std::string& out, int repeats) {
       }
       messages += 1 + !f.image_right.empty() + !f.depth.empty();
     }
-    shift += last - first + 5000000;  // the next copy starts 5 ms after this one ends
   }
   writer.Close();
   std::printf("wrote %s: %.2f GB, %zu messages, peak RSS %ld MB\n", out.c_str(),

@@ -62,8 +62,12 @@ vinsm_add_fuzzer(fuzz_ros2_sqlite)
 # The ROS 1 bag reader, when ROS 1 is installed (the fuzz build itself is configured without the
 # ROS node: VINSM_WITH_ROS=OFF). Its sources are compiled into the target, instrumented; rosbag's
 # own libraries are not (crashes in them still show, with less coverage guidance).
+# As in the top-level CMakeLists.txt: Debian's ROS CMake helpers need Debian's python3.
 if(NOT PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
   set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for ROS CMake helpers")
+endif()
+if(NOT Python3_EXECUTABLE AND PYTHON_EXECUTABLE)
+  set(Python3_EXECUTABLE ${PYTHON_EXECUTABLE} CACHE FILEPATH "Python for ROS CMake helpers")
 endif()
 find_package(rosbag QUIET)
 find_package(sensor_msgs QUIET)
