@@ -160,8 +160,9 @@ void Bag::Scan(const std::set<std::string>* topics, const ScanFn& fn, Diagnostic
 std::map<std::string, std::vector<TopicDecl>> Bag::Declared() {
   std::map<std::string, std::vector<TopicDecl>> all;
   for (auto& f : files_open_) {
-    for (auto& [name, decl] : f->Declared()) {
-      auto& v = all[name];
+    for (const auto& entry : f->Declared()) {
+      const TopicDecl& decl = entry.second;
+      auto& v = all[entry.first];
       const bool known = std::any_of(v.begin(), v.end(), [&](const TopicDecl& d) {
         return d.type == decl.type && d.serialization == decl.serialization;
       });
