@@ -8,6 +8,7 @@
 #include <set>
 #include <utility>
 
+#include <ros/exception.h>
 #include <rosbag/exceptions.h>
 #include <rosbag/query.h>
 #include <rosbag/view.h>
@@ -18,12 +19,49 @@
 
 namespace vinsm {
 namespace rosbag_detail {
+namespace {
+
+// rosbag allocates what a record's length fields claim before reading (fuzz_rosbag found a 2 GB
+// allocation from a 20 KB file). Walks the top-level records (format 2.0: <u32 header length>
+// <header><u32 data length><data>) and refuses lengths past the end of the file first.
+void CheckRecordLengths(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  const auto size = static_cast<std::uint64_t>(in.tellg());
+  char magic[13];
+  in.seekg(0);
+  if (!in.read(magic, 13) || std::string(magic, 13) != "#ROSBAG V2.0\n") return;  // rosbag says
+  std::uint64_t pos = 13;
+  const auto u32 = [&](std::uint32_t* v) {
+    unsigned char b[4];
+    if (!in.read(reinterpret_cast<char*>(b), 4)) return false;
+    *v = b[0] | (b[1] << 8) | (b[2] << 16) | (std::uint32_t{b[3]} << 24);
+    return true;
+  };
+  while (pos + 4 <= size) {
+    std::uint32_t header_len = 0;
+    std::uint32_t data_len = 0;
+    in.seekg(static_cast<std::streamoff>(pos));
+    if (!u32(&header_len) || header_len > size - pos - 4) {
+      throw Error(path + ": not a readable ROS 1 bag (record at byte " + std::to_string(pos) +
+                  " claims a header past the end of the file)");
+    }
+    in.seekg(header_len, std::ios::cur);
+    if (!u32(&data_len) || data_len > size - pos - 8 - header_len) {
+      throw Error(path + ": not a readable ROS 1 bag (record at byte " + std::to_string(pos) +
+                  " claims data past the end of the file)");
+    }
+    pos += 8 + std::uint64_t{header_len} + data_len;
+  }
+}
+
+}  // namespace
 
 std::unique_ptr<rosbag::Bag> OpenBag(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {
     throw Error(path + ": no such bag file");
   }
+  CheckRecordLengths(path);
   auto bag = std::make_unique<rosbag::Bag>();
   try {
     bag->open(path, rosbag::bagmode::Read);
@@ -115,7 +153,7 @@ std::set<std::string> ChunkCompressions(const std::string& path) {
 
 }  // namespace
 
-BagInfo ReadRosbagInfo(const std::string& bag_path) {
+BagInfo ReadRosbagInfo(const std::string& bag_path) try {
   const auto bag = rosbag_detail::OpenBag(bag_path);
   BagInfo info;
   info.storage = "ros1";
@@ -134,9 +172,11 @@ BagInfo ReadRosbagInfo(const std::string& bag_path) {
     info.end_ns = rosbag_detail::ToNs(all.getEndTime());
   }
   return info;
+} catch (const ros::Exception& e) {
+  throw Error(bag_path + ": not a readable ROS 1 bag (" + e.what() + ")");
 }
 
-std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_path) {
+std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_path) try {
   const auto bag = rosbag_detail::OpenBag(bag_path);
   rosbag::View view(*bag, rosbag::TopicQuery(kRosbagMetadataTopic));
   std::map<std::string, std::string> entries;
@@ -147,6 +187,8 @@ std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_pat
     if (nl != std::string::npos) entries[msg->data.substr(0, nl)] = msg->data.substr(nl + 1);
   }
   return entries;
+} catch (const ros::Exception& e) {  // also rosbag::BagException (damaged chunks)
+  throw Error(bag_path + ": cannot read " + kRosbagMetadataTopic + " (" + e.what() + ")");
 }
 
 std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path) {
