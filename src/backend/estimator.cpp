@@ -20,6 +20,7 @@
 
 #include "vinsm/backend/factors/bias_prior_factor.h"
 #include "vinsm/backend/factors/depth_factor.h"
+#include "vinsm/backend/factors/point_transfer.h"
 #include "vinsm/backend/factors/reprojection_factor.h"
 #include "vinsm/backend/factors/triangulation.h"
 #include "vinsm/backend/initialization.h"
@@ -251,6 +252,22 @@ ModuleCalib Estimator::Calibration(int module) const {
   if (mod.stereo) calib.T_imu_cam1 = ReadPose(mod.ext1);
   calib.t_d = mod.td[0];
   return calib;
+}
+
+std::vector<Landmark> Estimator::Landmarks() const {
+  std::vector<Landmark> out;
+  for (const auto& [key, feature] : features_) {
+    if (!feature.active || !feature.has_depth || feature.obs.empty()) continue;
+    const ModuleState& mod = *modules_[feature.module];
+    const Observation& anchor = feature.obs.front();
+    // The anchor ray at the state time (eq. 1) through the anchor camera into the world frame.
+    PointTransfer t;
+    TransferPoint(anchor.frame->pose, kIdentityPoseBlock, mod.ext0, kIdentityPoseBlock,
+                  feature.rho[0], mod.td[0], anchor.Left(), false, &t);
+    out.push_back({key.first, key.second, t.p_target, anchor.frame->t_ns,
+                   static_cast<int>(feature.obs.size())});
+  }
+  return out;
 }
 
 int Estimator::FrameIndex(const Frame* frame) const {

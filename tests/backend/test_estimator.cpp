@@ -193,6 +193,7 @@ struct RunResult {
   double wall_s = 0.0;
   std::vector<int> frames_sent;
   std::vector<std::int64_t> deferred_stamps;  // frames sent as WindowSolve::kDeferred
+  std::vector<Landmark> landmarks;            // Estimator::Landmarks() at the end
 };
 
 // Projects the landmarks into one camera module at one instant: the measurement a perfect front
@@ -352,6 +353,7 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
   estimator.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.stats = estimator.stats();
+  result.landmarks = estimator.Landmarks();
   result.window_size = config.backend.window_size;
   return result;
 }
@@ -744,6 +746,45 @@ TEST(Estimator, SilentCameraKeepsEstimateAndLeavesWindow) {
   ASSERT_FALSE(back.empty());
   EXPECT_GT(CountModule(back.front()->window, kMono), 0);
   EXPECT_GT(Delta(*silent.back(), *back.back(), kMono).frames_inserted, 40);
+}
+
+// g. The window's landmarks are the scene points their tracks came from (the simulator's track
+// id is the point's index), in (module, track id) order, observed at least min_observations
+// times and anchored in the window.
+TEST(Estimator, LandmarksMatchScenePoints) {
+  Scenario sc = NoiseFree();
+  sc.duration_s = 3.0;
+  const RunResult r = Simulate(sc);
+  const std::vector<Eigen::Vector3d> points = RoomLandmarks(sc.landmarks, sc.seed);
+  ASSERT_FALSE(r.outputs.empty());
+  // Align the estimate's world frame to the truth's with the last output (position and yaw are
+  // unobservable: the estimator's world frame is its own).
+  const FrameEstimate& last = r.outputs.back();
+  const sim::WaypointTrajectory motion(sc.waypoints, "test trajectory");
+  const Pose3 T_true_est =
+      motion.Evaluate(ToSim(last.t_ns)).T_w_b * Pose3(last.state.q, last.state.p).Inverse();
+  ASSERT_GT(r.landmarks.size(), 50u);
+  std::vector<double> errors;
+  for (std::size_t i = 0; i < r.landmarks.size(); ++i) {
+    const Landmark& l = r.landmarks[i];
+    ASSERT_GE(l.module, 0);
+    ASSERT_LT(l.track_id, static_cast<std::int64_t>(points.size()));
+    if (i > 0) {
+      const Landmark& p = r.landmarks[i - 1];
+      ASSERT_TRUE(p.module < l.module || (p.module == l.module && p.track_id < l.track_id)) << i;
+    }
+    EXPECT_GE(l.observations, TestConfig().backend.min_observations);
+    EXPECT_LE(l.anchor_t_ns, last.t_ns);
+    errors.push_back((T_true_est * l.p_w - points[l.track_id]).norm());
+  }
+  // Exact tracks: most landmarks sit within millimetres of their scene point (a missing
+  // extrinsic would shift all of them by ~0.1 m). A few with a short baseline along their ray
+  // keep a depth error of decimetres after the iteration-bounded solves.
+  std::sort(errors.begin(), errors.end());
+  const double p90 = errors[errors.size() * 9 / 10];
+  EXPECT_LT(errors[errors.size() / 2], 0.005) << r.landmarks.size() << " landmarks";
+  EXPECT_LT(p90, 0.02) << r.landmarks.size() << " landmarks";
+  EXPECT_LT(errors.back(), 0.5) << r.landmarks.size() << " landmarks";
 }
 
 // Every bit of an output state.

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "vinsm/backend/initialization.h"
+#include "vinsm/backend/landmark.h"
 #include "vinsm/backend/marginalization.h"
 #include "vinsm/camera/camera_model.h"
 #include "vinsm/config/estimator_config.h"
@@ -125,6 +126,9 @@ class Estimator {
   std::pair<double, double> WindowSpan() const;
   /// Number of features with a depth estimate that entered the last solve.
   int active_features() const { return last_active_features_; }
+  /// The landmarks with a depth estimate that entered the last solve (and still have one), in
+  /// (module, track id) order; positions from the current window states (docs/BACKEND.md).
+  std::vector<Landmark> Landmarks() const;
   /// Sizes of the internal buffers (soak runs check that none grows with the run length).
   struct BufferSizes {
     std::size_t imu_samples = 0;     ///< raw IMU buffer
