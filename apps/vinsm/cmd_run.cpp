@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <numeric>
 #include <sstream>
@@ -19,6 +20,7 @@
 
 #include "commands.h"
 #include "timing_summary.h"
+#include "vinsm/backend/landmark.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
@@ -44,6 +46,7 @@ struct RunArgs {
   std::string out;
   std::string cameras;
   std::string tracks;
+  std::string landmarks;
   bool no_allocation = false;
   bool no_priority = false;
   bool quiet = false;
@@ -281,6 +284,34 @@ void WriteStates(const RunResult& r, const std::string& path) {
         e.t_ns * 1e-9, r.rig.modules[e.module].id, s.p.x(), s.p.y(), s.p.z(), s.q.x(), s.q.y(),
         s.q.z(), s.q.w(), s.v.x(), s.v.y(), s.v.z(), s.ba.x(), s.ba.y(), s.ba.z(), s.bg.x(),
         s.bg.y(), s.bg.z());
+  }
+}
+
+// Each landmark's last estimate while it was in the window (one per (module, track id)), as
+// PLY (x y z module observations) or CSV by the file's extension.
+using LandmarkMap = std::map<std::pair<int, std::int64_t>, backend::Landmark>;
+void WriteLandmarks(const LandmarkMap& landmarks, const RigConfig& rig, const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  const bool ply = ext == ".ply" || ext == ".PLY";
+  std::ofstream out(path);
+  if (!out) throw Error(path + ": cannot write");
+  if (ply) {
+    out << "ply\nformat ascii 1.0\ncomment vinsm landmarks (world frame, m)\nelement vertex "
+        << landmarks.size()
+        << "\nproperty double x\nproperty double y\nproperty double z\nproperty int module\n"
+           "property int observations\nend_header\n";
+  } else {
+    out << "# module,track_id,x,y,z,anchor_t_s,observations\n";
+  }
+  for (const auto& [key, l] : landmarks) {
+    if (ply) {
+      out << fmt::format("{:.6f} {:.6f} {:.6f} {} {}\n", l.p_w.x(), l.p_w.y(), l.p_w.z(), l.module,
+                         l.observations);
+    } else {
+      out << fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.9f},{}\n", rig.modules[l.module].id,
+                         l.track_id, l.p_w.x(), l.p_w.y(), l.p_w.z(), NsToSec(l.anchor_t_ns),
+                         l.observations);
+    }
   }
 }
 
@@ -541,7 +572,12 @@ int RunRun(const RunArgs& args) {
     frames.push_back(f);
     console.Frame(f);
   };
-  options.after_frame = [&](const backend::Estimator& e) { console.Progress(e); };
+  LandmarkMap landmarks;  // after_frame calls are serialised (vio_runner.h)
+  options.after_frame = [&](const backend::Estimator& e) {
+    console.Progress(e);
+    if (args.landmarks.empty()) return;
+    for (const backend::Landmark& l : e.Landmarks()) landmarks[{l.module, l.track_id}] = l;
+  };
   RealtimeRunResult realtime;
   if (args.realtime) {
     RealtimeOptions realtime_options;
@@ -558,6 +594,7 @@ int RunRun(const RunArgs& args) {
   WriteTrajectory(args.out + "/trajectory.tum", result.trajectory, TrajectoryFormat::kTum);
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
+  if (!args.landmarks.empty()) WriteLandmarks(landmarks, result.rig, args.landmarks);
   const TimingSummary q = SummarizeTimes(result.backend.solver_ms);
   WriteSummary(result, q, args.realtime ? &realtime.realtime : nullptr, args.out + "/summary.json");
 
@@ -623,6 +660,9 @@ void RegisterRun(CLI::App& app, int* exit_code) {
   cmd->add_option("--cameras", args->cameras, "modules to use, e.g. 0,2 or front,down");
   cmd->add_option("--tracks", args->tracks,
                   "feature tracks file (docs/TRACKS.md) instead of images; IMU from --dataset");
+  cmd->add_option("--landmarks", args->landmarks,
+                  "write each landmark's last window estimate (world frame) to FILE: .ply or "
+                  ".csv");
   cmd->add_flag("--no-allocation", args->no_allocation, "equal feature budgets (ablation)");
   cmd->add_flag("--no-priority", args->no_priority, "forward every frame (ablation)");
   auto* quiet = cmd->add_flag("--quiet,-q", args->quiet,
