@@ -572,9 +572,11 @@ int RunRun(const RunArgs& args) {
     frames.push_back(f);
     console.Frame(f);
   };
-  LandmarkMap landmarks;  // after_frame calls are serialised (vio_runner.h)
+  LandmarkMap landmarks;                      // after_frame calls are serialised (vio_runner.h)
+  backend::InitializationReport init_report;  // the last one before initialization
   options.after_frame = [&](const backend::Estimator& e) {
     console.Progress(e);
+    if (!e.initialized()) init_report = e.initialization_report();
     if (args.landmarks.empty()) return;
     for (const backend::Landmark& l : e.Landmarks()) landmarks[{l.module, l.track_id}] = l;
   };
@@ -639,7 +641,10 @@ int RunRun(const RunArgs& args) {
   }
   if (result.backend.initializations == 0) {
     std::cerr << "vinsm: error: the estimator never initialized on " << args.dataset
-              << " (too little motion or too few features?); no trajectory\n";
+              << "; no trajectory. What the initializer measured:\n";
+    std::istringstream lines(init_report.cameras.empty() ? "no attempt (too few frames)"
+                                                         : init_report.Describe());
+    for (std::string line; std::getline(lines, line);) std::cerr << "  " << line << "\n";
     return 1;
   }
   return 0;

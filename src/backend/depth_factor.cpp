@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "vinsm/core/error.h"
+#include "vinsm/core/pose_block.h"
 #include "vinsm/imu/pose_manifold.h"
 
 namespace vinsm::backend {
@@ -52,7 +53,7 @@ bool DepthFactor::Evaluate(double const* const* parameters, double* residuals,
                                  double* ambient) {
     if (!ambient) return;
     const Eigen::Matrix<double, 1, 6> tangent = inv_sigma_ * d.row(2);
-    const Eigen::Quaterniond q(block[6], block[3], block[4], block[5]);
+    const Eigen::Quaterniond q = BlockRotation(block);
     PoseManifold::AmbientFromTangentJacobian<1>(tangent, q, ambient);
   };
   pose_jacobian(t.d_pose_i, pose_i, jacobians[0]);

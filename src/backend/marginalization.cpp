@@ -11,6 +11,7 @@
 
 #include "vinsm/core/error.h"
 #include "vinsm/core/geometry.h"
+#include "vinsm/core/pose_block.h"
 #include "vinsm/imu/pose_manifold.h"
 
 namespace vinsm::backend {
@@ -57,8 +58,8 @@ void ApplyRobustLoss(const ceres::LossFunction& loss, Eigen::VectorXd* r,
 // d Minus(x (+) d, x0) / d d at d = 0 for a PoseManifold block: Log(q0^-1 q Exp(d)) moves by
 // Jr^-1(Log(q0^-1 q)) d (Forster et al. eq. 8), the position part by d.
 Eigen::Matrix3d PoseMinusRotationDerivative(const double* x, const double* x0) {
-  const Eigen::Quaterniond q(x[6], x[3], x[4], x[5]);
-  const Eigen::Quaterniond q0(x0[6], x0[3], x0[4], x0[5]);
+  const Eigen::Quaterniond q = BlockRotation(x);
+  const Eigen::Quaterniond q0 = BlockRotation(x0);
   return RightJacobianInvSO3(LogSO3(q0.conjugate() * q));
 }
 
@@ -249,7 +250,7 @@ void MarginalizationPrior::Evaluate(double const* const* parameters, double* res
       r.noalias() += Jk * dx;
       if (out) {
         Eigen::Map<RowMajorMatrix> A(out, rows, 7);
-        const Eigen::Quaterniond q(x[6], x[3], x[4], x[5]);
+        const Eigen::Quaterniond q = BlockRotation(x);
         const Eigen::Matrix<double, 3, 4> rot =
             PoseMinusRotationDerivative(x, b.x0.data()) * PoseManifold::QuaternionMinusJacobian(q);
         A.leftCols<3>() = Jk.leftCols<3>();

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 
 #include "vinsm/core/geometry.h"
+#include "vinsm/core/pose_block.h"
 
 namespace vinsm::backend {
 
@@ -13,14 +14,14 @@ namespace vinsm::backend {
 void TransferPoint(const double* pose_i, const double* pose_j, const double* ext_anchor,
                    const double* ext_target, double rho, double td, const TimedObservation& anchor,
                    bool jacobians, PointTransfer* out) {
-  Eigen::Map<const Eigen::Vector3d> p_wi(pose_i);
-  Eigen::Map<const Eigen::Quaterniond> q_wi(pose_i + 3);
-  Eigen::Map<const Eigen::Vector3d> p_wj(pose_j);
-  Eigen::Map<const Eigen::Quaterniond> q_wj(pose_j + 3);
-  Eigen::Map<const Eigen::Vector3d> p_ba(ext_anchor);
-  Eigen::Map<const Eigen::Quaterniond> q_ba(ext_anchor + 3);
-  Eigen::Map<const Eigen::Vector3d> p_bt(ext_target);
-  Eigen::Map<const Eigen::Quaterniond> q_bt(ext_target + 3);
+  const auto p_wi = BlockPosition(pose_i);
+  const auto q_wi = BlockRotation(pose_i);
+  const auto p_wj = BlockPosition(pose_j);
+  const auto q_wj = BlockRotation(pose_j);
+  const auto p_ba = BlockPosition(ext_anchor);
+  const auto q_ba = BlockRotation(ext_anchor);
+  const auto p_bt = BlockPosition(ext_target);
+  const auto q_bt = BlockRotation(ext_target);
 
   const double inv_rho = 1.0 / rho;
   const Eigen::Vector2d xy = anchor.AtStateTime(td);

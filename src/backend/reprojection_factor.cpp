@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 
+#include "vinsm/core/pose_block.h"
 #include "vinsm/imu/pose_manifold.h"
 
 namespace vinsm::backend {
@@ -13,10 +14,6 @@ Eigen::Matrix<double, 2, 3> ProjectionJacobian(const Eigen::Vector3d& P) {
   Eigen::Matrix<double, 2, 3> D;
   D << inv_z, 0.0, -P.x() * inv_z * inv_z, 0.0, inv_z, -P.y() * inv_z * inv_z;
   return D;
-}
-
-Eigen::Quaterniond BlockRotation(const double* block) {
-  return Eigen::Quaterniond(block[6], block[3], block[4], block[5]);
 }
 
 void WriteColumn(double* out, const Eigen::Vector2d& column) {

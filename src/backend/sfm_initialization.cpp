@@ -24,6 +24,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include "pnp.h"
 #include "vinsm/backend/factors/triangulation.h"
 
 namespace vinsm::backend {
@@ -346,18 +347,14 @@ class MonocularSfm {
       register_failure_ = msg.str();
       return false;
     }
-    const Pose3 T_c_l = T_l_c_[static_cast<std::size_t>(from)].Inverse();
-    cv::Mat R_cv;
-    cv::eigen2cv(T_c_l.R(), R_cv);
-    cv::Mat rvec;
-    cv::Rodrigues(R_cv, rvec);
-    cv::Mat tvec;
-    cv::eigen2cv(T_c_l.p, tvec);
+    PnpOptions pnp;
+    pnp.iterations = kPnpIterations;
+    pnp.threshold = static_cast<float>(2.0 * options_.ransac_threshold);
+    pnp.confidence = kRansacConfidence;
     std::vector<int> inliers;
-    const bool ok = cv::solvePnPRansac(object, image, cv::Mat::eye(3, 3, CV_64F), cv::noArray(),
-                                       rvec, tvec, true, kPnpIterations,
-                                       static_cast<float>(2.0 * options_.ransac_threshold),
-                                       kRansacConfidence, inliers, cv::SOLVEPNP_ITERATIVE);
+    Pose3 T_l_c;
+    const bool ok = SolvePnpRansac(object, image, &T_l_c_[static_cast<std::size_t>(from)], pnp,
+                                   &T_l_c, &inliers);
     if (!ok || static_cast<int>(inliers.size()) < min_inliers) {
       msg << ", got " << inliers.size();
       register_failure_ = msg.str();
@@ -365,12 +362,7 @@ class MonocularSfm {
     }
     for (Observation* o : used) o->inlier = false;
     for (const int k : inliers) used[static_cast<std::size_t>(k)]->inlier = true;
-    cv::Rodrigues(rvec, R_cv);
-    Matrix3d R;
-    Vector3d t;
-    cv::cv2eigen(R_cv, R);
-    cv::cv2eigen(tvec, t);
-    T_l_c_[static_cast<std::size_t>(i)] = Pose3(Eigen::Quaterniond(R), t).Inverse();
+    T_l_c_[static_cast<std::size_t>(i)] = T_l_c;
     registered_[static_cast<std::size_t>(i)] = true;
     return true;
   }

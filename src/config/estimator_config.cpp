@@ -88,6 +88,28 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"init_min_inliers", &B::init_min_inliers, ""},
       {"init_accel_bias_sigma", &B::init_accel_bias_sigma, "m/s^2"},
       {"init_gyro_bias_sigma", &B::init_gyro_bias_sigma, "rad/s"},
+      {"init_max_scale_change", &B::init_max_scale_change, ""},
+      {"init_max_gravity_change_deg", &B::init_max_gravity_change_deg, "deg"},
+      {"init_min_alignment_baseline_m", &B::init_min_alignment_baseline_m, "m"},
+      {"feature_sigma_px", &B::feature_sigma_px, "px"},
+      {"min_depth_m", &B::min_depth_m, "m"},
+      {"max_depth_m", &B::max_depth_m, "m"},
+      {"min_triangulation_angle_deg", &B::min_triangulation_angle_deg, "deg"},
+      {"repropagate_accel_bias", &B::repropagate_accel_bias, "m/s^2"},
+      {"repropagate_gyro_bias", &B::repropagate_gyro_bias, "rad/s"},
+      {"min_state_interval_s", &B::min_state_interval_s, "s"},
+      {"max_imu_interval_s", &B::max_imu_interval_s, "s"},
+      {"retime_threshold_s", &B::retime_threshold_s, "s"},
+      {"imu_gap_restart_s", &B::imu_gap_restart_s, "s"},
+      {"max_dead_reckoning_s", &B::max_dead_reckoning_s, "s"},
+      {"failure_max_speed_m_s", &B::failure_max_speed_m_s, "m/s"},
+      {"failure_max_accel_bias", &B::failure_max_accel_bias, "m/s^2"},
+      {"failure_max_gyro_bias", &B::failure_max_gyro_bias, "rad/s"},
+      {"failure_max_jump_m", &B::failure_max_jump_m, "m"},
+      {"failure_max_turn_deg", &B::failure_max_turn_deg, "deg"},
+      {"failure_max_turn_rate_rad_s", &B::failure_max_turn_rate_rad_s, "rad/s"},
+      {"failure_min_features", &B::failure_min_features, ""},
+      {"failure_max_starved_s", &B::failure_max_starved_s, "s"},
   };
   return fields;
 }
@@ -251,6 +273,32 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);
   check.Positive("backend.init_accel_bias_sigma", b.init_accel_bias_sigma);
   check.Positive("backend.init_gyro_bias_sigma", b.init_gyro_bias_sigma);
+  check.Positive("backend.init_max_scale_change", b.init_max_scale_change);
+  check.Positive("backend.init_max_gravity_change_deg", b.init_max_gravity_change_deg);
+  check.NonNegative("backend.init_min_alignment_baseline_m", b.init_min_alignment_baseline_m);
+  check.Positive("backend.feature_sigma_px", b.feature_sigma_px);
+  check.Positive("backend.min_depth_m", b.min_depth_m);
+  check.Positive("backend.max_depth_m", b.max_depth_m);
+  if (b.max_depth_m <= b.min_depth_m) {
+    check.Fail("backend.max_depth_m", fmt::format("expected more than min_depth_m ({}), got {}",
+                                                  b.min_depth_m, b.max_depth_m));
+  }
+  check.NonNegative("backend.min_triangulation_angle_deg", b.min_triangulation_angle_deg);
+  check.Positive("backend.repropagate_accel_bias", b.repropagate_accel_bias);
+  check.Positive("backend.repropagate_gyro_bias", b.repropagate_gyro_bias);
+  check.Positive("backend.min_state_interval_s", b.min_state_interval_s);
+  check.Positive("backend.max_imu_interval_s", b.max_imu_interval_s);
+  check.NonNegative("backend.retime_threshold_s", b.retime_threshold_s);
+  check.Positive("backend.imu_gap_restart_s", b.imu_gap_restart_s);
+  check.NonNegative("backend.max_dead_reckoning_s", b.max_dead_reckoning_s);
+  check.Positive("backend.failure_max_speed_m_s", b.failure_max_speed_m_s);
+  check.Positive("backend.failure_max_accel_bias", b.failure_max_accel_bias);
+  check.Positive("backend.failure_max_gyro_bias", b.failure_max_gyro_bias);
+  check.Positive("backend.failure_max_jump_m", b.failure_max_jump_m);
+  check.Positive("backend.failure_max_turn_deg", b.failure_max_turn_deg);
+  check.NonNegative("backend.failure_max_turn_rate_rad_s", b.failure_max_turn_rate_rad_s);
+  check.AtLeast("backend.failure_min_features", b.failure_min_features, 0);
+  check.Positive("backend.failure_max_starved_s", b.failure_max_starved_s);
 }
 
 void ValidateAgainstRig(const EstimatorConfig& config, int num_modules) {

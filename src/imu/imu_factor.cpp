@@ -1,5 +1,6 @@
 #include "vinsm/imu/imu_factor.h"
 
+#include "vinsm/core/pose_block.h"
 #include "vinsm/imu/pose_manifold.h"
 
 namespace vinsm {
@@ -9,8 +10,8 @@ ImuFactor::ImuFactor(const Preintegration& preintegration)
 
 ImuState ImuFactor::StateFromBlocks(const double* pose, const double* speed_bias) {
   ImuState s;
-  s.p = Eigen::Map<const Eigen::Vector3d>(pose);
-  s.q = Eigen::Map<const Eigen::Quaterniond>(pose + 3).normalized();
+  s.p = BlockPosition(pose);
+  s.q = BlockRotation(pose).normalized();
   s.v = Eigen::Map<const Eigen::Vector3d>(speed_bias);
   s.ba = Eigen::Map<const Eigen::Vector3d>(speed_bias + 3);
   s.bg = Eigen::Map<const Eigen::Vector3d>(speed_bias + 6);

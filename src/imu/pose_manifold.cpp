@@ -1,16 +1,17 @@
 #include "vinsm/imu/pose_manifold.h"
 
 #include "vinsm/core/geometry.h"
+#include "vinsm/core/pose_block.h"
 
 namespace vinsm {
 
 bool PoseManifold::Plus(const double* x, const double* delta, double* x_plus_delta) const {
-  Eigen::Map<const Eigen::Vector3d> p(x);
-  Eigen::Map<const Eigen::Quaterniond> q(x + 3);
+  const auto p = BlockPosition(x);
+  const auto q = BlockRotation(x);
   Eigen::Map<const Eigen::Vector3d> dp(delta);
   Eigen::Map<const Eigen::Vector3d> dtheta(delta + 3);
-  Eigen::Map<Eigen::Vector3d> p_out(x_plus_delta);
-  Eigen::Map<Eigen::Quaterniond> q_out(x_plus_delta + 3);
+  auto p_out = BlockPosition(x_plus_delta);
+  auto q_out = BlockRotation(x_plus_delta);
   p_out = p + dp;
   q_out = (q * ExpSO3(dtheta)).normalized();
   return true;
@@ -20,7 +21,7 @@ bool PoseManifold::Plus(const double* x, const double* delta, double* x_plus_del
 // row w = -0.5 q_v^T.
 bool PoseManifold::PlusJacobian(const double* x, double* jacobian) const {
   Eigen::Map<Eigen::Matrix<double, 7, 6, Eigen::RowMajor>> J(jacobian);
-  const Eigen::Quaterniond q(x[6], x[3], x[4], x[5]);
+  const Eigen::Quaterniond q = BlockRotation(x);
   J.setZero();
   J.topLeftCorner<3, 3>().setIdentity();
   J.block<3, 3>(3, 3) = 0.5 * (q.w() * Eigen::Matrix3d::Identity() + Skew(q.vec()));
@@ -29,10 +30,10 @@ bool PoseManifold::PlusJacobian(const double* x, double* jacobian) const {
 }
 
 bool PoseManifold::Minus(const double* y, const double* x, double* y_minus_x) const {
-  Eigen::Map<const Eigen::Vector3d> py(y);
-  Eigen::Map<const Eigen::Quaterniond> qy(y + 3);
-  Eigen::Map<const Eigen::Vector3d> px(x);
-  Eigen::Map<const Eigen::Quaterniond> qx(x + 3);
+  const auto py = BlockPosition(y);
+  const auto qy = BlockRotation(y);
+  const auto px = BlockPosition(x);
+  const auto qx = BlockRotation(x);
   Eigen::Map<Eigen::Vector3d> dp(y_minus_x);
   Eigen::Map<Eigen::Vector3d> dtheta(y_minus_x + 3);
   dp = py - px;
@@ -49,7 +50,7 @@ Eigen::Matrix<double, 3, 4> PoseManifold::QuaternionMinusJacobian(const Eigen::Q
 
 bool PoseManifold::MinusJacobian(const double* x, double* jacobian) const {
   Eigen::Map<Eigen::Matrix<double, 6, 7, Eigen::RowMajor>> J(jacobian);
-  const Eigen::Quaterniond q(x[6], x[3], x[4], x[5]);
+  const Eigen::Quaterniond q = BlockRotation(x);
   J.setZero();
   J.topLeftCorner<3, 3>().setIdentity();
   J.block<3, 4>(3, 3) = QuaternionMinusJacobian(q);

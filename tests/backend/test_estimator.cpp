@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
+#include <iostream>
 #include <random>
 #include <string>
 #include <vector>
@@ -175,6 +177,9 @@ struct Scenario {
   // Every solve_every-th frame is solved, the others are WindowSolve::kDeferred (a back end
   // behind its input, RunVioRealtime).
   int solve_every = 1;
+  bool mono_only = false;  // the rig is the monocular "side" module alone (module 0)
+  // The rig the estimator is given (the simulator always uses the true one): a calibration error.
+  std::function<RigConfig(RigConfig)> estimator_rig;
 };
 
 // The estimator's state after one processed frame.
@@ -194,6 +199,7 @@ struct RunResult {
   std::vector<int> frames_sent;
   std::vector<std::int64_t> deferred_stamps;  // frames sent as WindowSolve::kDeferred
   std::vector<Landmark> landmarks;            // Estimator::Landmarks() at the end
+  InitializationReport init_report;           // at the end
 };
 
 // Projects the landmarks into one camera module at one instant: the measurement a perfect front
@@ -290,7 +296,8 @@ int TotalProcessed(const EstimatorStats& s) {
 }
 
 RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfig()) {
-  const RigConfig rig = MakeRig(sc.with_rgbd);
+  RigConfig rig = MakeRig(sc.with_rgbd);
+  if (sc.mono_only) rig.modules = {rig.modules[kMono]};
   const sim::WaypointTrajectory motion(sc.waypoints, "test trajectory");
   std::vector<ImuSample> imu;
   std::vector<GroundTruthState> imu_truth;
@@ -322,7 +329,7 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
       frames.begin(), frames.end(),
       [](const FrameMeasurement& a, const FrameMeasurement& b) { return a.t_ns < b.t_ns; });
 
-  Estimator estimator(rig, config);
+  Estimator estimator(sc.estimator_rig ? sc.estimator_rig(rig) : rig, config);
   estimator.SetOutputCallback([&](const FrameEstimate& e) { result.outputs.push_back(e); });
   FrameDecision insert;
   insert.action = FrameAction::kInsert;
@@ -354,6 +361,7 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.stats = estimator.stats();
   result.landmarks = estimator.Landmarks();
+  result.init_report = estimator.initialization_report();
   result.window_size = config.backend.window_size;
   return result;
 }
@@ -785,6 +793,41 @@ TEST(Estimator, LandmarksMatchScenePoints) {
   EXPECT_LT(errors[errors.size() / 2], 0.005) << r.landmarks.size() << " landmarks";
   EXPECT_LT(p90, 0.02) << r.landmarks.size() << " landmarks";
   EXPECT_LT(errors.back(), 0.5) << r.landmarks.size() << " landmarks";
+}
+
+// h. A monocular rig whose given extrinsic is rotated by 90 deg about the body x axis: with
+// ample motion and features the attempts are rejected by the alignment's checks, and the
+// report names the check, while the true extrinsic initializes after fewer attempts. (The
+// wrong rig still initializes eventually, about a second later, with a wrong alignment: the
+// consistency check of two successive alignments is the only guard; docs/BACKEND.md.)
+TEST(Estimator, InitializationReportNamesTheFailingCheck) {
+  Scenario sc = NoiseFree();
+  sc.mono_only = true;
+  sc.duration_s = 4.0;
+  const RunResult good = Simulate(sc);
+  EXPECT_EQ(good.stats.initializations, 1);
+  ASSERT_EQ(good.init_report.cameras.size(), 1u);
+  sc.estimator_rig = [](RigConfig rig) {
+    rig.modules[0].T_imu_cam =
+        Pose3(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2.0, Eigen::Vector3d::UnitX())),
+              Eigen::Vector3d::Zero()) *
+        rig.modules[0].T_imu_cam;
+    return rig;
+  };
+  const RunResult bad = Simulate(sc);
+  ASSERT_EQ(bad.init_report.cameras.size(), 1u);
+  const InitializationReport::Camera& c = bad.init_report.cameras[0];
+  EXPECT_EQ(c.id, "side");
+  EXPECT_GT(c.attempts, good.init_report.cameras[0].attempts);
+  EXPECT_GT(c.best_parallax_deg, 2.0);
+  EXPECT_GT(c.best_features, 20);
+  EXPECT_GT(c.best_accel_excitation, 0.1);
+  EXPECT_TRUE(c.rejected_by == "alignment" || c.rejected_by == "consistency") << c.rejected_by;
+  EXPECT_FALSE(c.reason.empty());
+  const std::string text = bad.init_report.Describe();
+  EXPECT_NE(text.find("camera 'side'"), std::string::npos) << text;
+  EXPECT_NE(text.find("rejected by the " + c.rejected_by + " check"), std::string::npos) << text;
+  std::cout << "true rig: " << good.init_report.Describe() << "rotated rig: " << text;
 }
 
 // Every bit of an output state.

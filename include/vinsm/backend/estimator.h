@@ -1,26 +1,19 @@
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
-#include <deque>
 #include <functional>
-#include <map>
 #include <memory>
-#include <optional>
-#include <string>
 #include <utility>
 #include <vector>
 
-#include "vinsm/backend/initialization.h"
+#include "vinsm/backend/initialization_report.h"
 #include "vinsm/backend/landmark.h"
-#include "vinsm/backend/marginalization.h"
-#include "vinsm/camera/camera_model.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/coordinator/coordinator.h"
 #include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/imu/imu_types.h"
-#include "vinsm/imu/pose_manifold.h"
-#include "vinsm/imu/preintegration.h"
 
 namespace vinsm::backend {
 
@@ -99,7 +92,7 @@ class Estimator {
   Estimator& operator=(const Estimator&) = delete;
 
   /// Called once per processed frame with its state after the solve (only once initialized).
-  void SetOutputCallback(OutputCallback callback) { output_ = std::move(callback); }
+  void SetOutputCallback(OutputCallback callback);
 
   /// IMU samples in time order. Frames wait until the IMU covers their state time.
   void AddImu(const ImuSample& sample);
@@ -115,8 +108,8 @@ class Estimator {
   /// are discarded, as no IMU factor can reach them.
   void Finish();
 
-  bool initialized() const { return initialized_; }
-  const EstimatorStats& stats() const { return stats_; }
+  bool initialized() const;
+  const EstimatorStats& stats() const;
   /// Module `module`'s calibration as currently estimated: T_imu_cam (and T_imu_cam1) and t_d
   /// move only when online calibration is on (BackendOptions::estimate_extrinsic / estimate_td).
   ModuleCalib Calibration(int module) const;
@@ -125,7 +118,11 @@ class Estimator {
   /// State time (s) of the oldest and newest window frame ({0, 0} when empty).
   std::pair<double, double> WindowSpan() const;
   /// Number of features with a depth estimate that entered the last solve.
-  int active_features() const { return last_active_features_; }
+  int active_features() const;
+  /// What the initializer measured so far (attempts, best parallax / features / IMU
+  /// excitation, the check that rejected the furthest attempt): the reason a run that never
+  /// initializes did not. Kept after initialization; reset by nothing.
+  InitializationReport initialization_report() const;
   /// The landmarks with a depth estimate that entered the last solve (and still have one), in
   /// (module, track id) order; positions from the current window states (docs/BACKEND.md).
   std::vector<Landmark> Landmarks() const;
@@ -136,96 +133,11 @@ class Estimator {
     std::size_t window_frames = 0;
     std::size_t features = 0;  ///< landmarks observed in the window
   };
-  BufferSizes buffer_sizes() const {
-    return {imu_.size(), pending_.size(), window_.size(), features_.size()};
-  }
+  BufferSizes buffer_sizes() const;
 
  private:
-  struct Frame;
-  struct Feature;
-  struct Observation;
-  struct ModuleState;
-
-  struct PendingFrame {
-    FrameMeasurement measurement;
-    WindowSolve solve;
-  };
-
-  void ProcessFrame(const FrameMeasurement& m, WindowSolve solve);
-  Frame* InsertFrame(const FrameMeasurement& m);
-  void AddObservations(const FrameMeasurement& m, Frame* frame, double dt_to_state);
-  void EnsureImuIntervals();
-  void PredictState(Frame* frame);
-  bool IsKeyframe(const Frame& frame) const;
-  void SlideWindow(int module, Frame* newest);
-  void MarginalizeOldest();
-  void DropFrame(Frame* frame);
-  void RemoveObservationsOf(const Frame* frame, bool transfer_depth);
-  void TriangulateFeatures();
-  void Solve();
-  double SecondAxisRotationRateDegS() const;
-  bool ExtrinsicExcited(int module, double second_axis_rate) const;
-  bool TimeOffsetExcited(int module) const;
-  void RetimeFrames();
-  void RestoreGauge(const Pose3& oldest_before);
-  void RejectOutliers();
-  bool DetectFailure();
-  void StartDeadReckoningAnchor();
-  void ContinueWorldFrame(const std::vector<Frame*>& frames);
-  void Reset();
-  bool TryInitialize();
-  bool MetricCameraPoses(int module, const std::vector<Frame*>& frames,
-                         std::vector<Pose3>* T_c0_c) const;
-  bool MonocularCameraPoses(const std::vector<Frame*>& frames, std::vector<Pose3>* T_c0_c) const;
-  bool ConsistentWithPreviousAlignment(const std::vector<Frame*>& frames,
-                                       const std::vector<AlignmentFrame>& align,
-                                       const Eigen::Vector3d& g_r);
-  bool MonocularAlignment(const std::vector<Pose3>& T_c0_c, const Pose3& T_b_c,
-                          const std::vector<Preintegration>& pre, const Eigen::Vector3d& bg,
-                          std::vector<AlignmentFrame>* align, std::vector<Eigen::Vector3d>* v_r,
-                          Eigen::Vector3d* g_r) const;
-  void ApplyInitialization(const std::vector<Frame*>& frames,
-                           const std::vector<AlignmentFrame>& align,
-                           const std::vector<Eigen::Vector3d>& v_r, const Eigen::Vector3d& g_r,
-                           const Eigen::Vector3d& bg);
-  void TrimImuBuffer();
-  void UpdateLinearization();
-  Pose3 CameraPose(const Frame& frame, int module) const;
-  int FrameIndex(const Frame* frame) const;
-
-  RigConfig rig_;
-  EstimatorConfig config_;
-  ImuNoise noise_;
-  Eigen::Vector3d gravity_w_;
-  PoseManifold pose_manifold_;
-  std::vector<std::unique_ptr<ModuleState>> modules_;
-
-  std::vector<ImuSample> imu_;
-  std::deque<PendingFrame> pending_;            ///< frames waiting for IMU data
-  std::vector<std::unique_ptr<Frame>> window_;  ///< sorted by t_ns
-  std::map<std::pair<int, std::int64_t>, Feature> features_;
-  std::shared_ptr<const MarginalizationPrior> prior_;
-
-  bool initialized_ = false;
-  /// The last monocular alignment that passed, per frame id: metric position in its reference
-  /// frame and gravity in the body frame (both independent of the SfM's arbitrary gauge).
-  struct AlignedFrame {
-    std::int64_t id;
-    Eigen::Vector3d p_r_b;
-    Eigen::Vector3d g_b;
-  };
-  std::vector<AlignedFrame> last_alignment_;
-  /// The last output before a reset: the re-initialized window is placed in the old world
-  /// frame by dead reckoning from it (docs/BACKEND.md, "Failure detection and recovery").
-  std::optional<FrameEstimate> reset_anchor_;
-  std::optional<FrameEstimate> last_output_;
-  bool last_solve_failed_ = false;
-  std::int64_t few_features_since_ns_ = -1;  ///< first solve of a run of starved solves
-  std::int64_t next_frame_id_ = 0;
-  std::int64_t last_output_t_ns_ = 0;
-  int last_active_features_ = 0;
-  EstimatorStats stats_;
-  OutputCallback output_;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace vinsm::backend

@@ -73,6 +73,48 @@ struct BackendOptions {
   int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization
   double init_accel_bias_sigma = 0.3;  ///< prior on b_a (m/s^2) at initialization
   double init_gyro_bias_sigma = 0.02;  ///< prior on b_g (rad/s) around the aligned value
+  /// Monocular initialization: two successive alignments must agree this well on the metric
+  /// distance between the frames they share (relative change) and on the gravity direction,
+  /// over at least the baseline below (docs/BACKEND.md, "Initialization").
+  double init_max_scale_change = 0.03;
+  double init_max_gravity_change_deg = 1.0;     ///< deg
+  double init_min_alignment_baseline_m = 0.05;  ///< m
+
+  double feature_sigma_px = 1.5;  ///< feature standard deviation (px at the focal; VINS-Mono)
+  double min_depth_m = 0.1;       ///< depth range of a triangulated / measured feature (m)
+  double max_depth_m = 60.0;
+  /// Minimum angle between the first and last ray of a multi-view triangulation (deg).
+  double min_triangulation_angle_deg = 1.0;
+  /// Bias drift from an interval's linearization point that triggers its re-integration.
+  double repropagate_accel_bias = 0.10;  ///< m/s^2
+  double repropagate_gyro_bias = 0.01;   ///< rad/s
+  /// States closer than this always share one state (an IMU interval needs a positive length).
+  double min_state_interval_s = 0.001;
+  /// An IMU interval longer than this carries no IMU factor (a camera gap after a reset), s.
+  double max_imu_interval_s = 10.0;
+  /// A state is moved to stamp + t_d once the t_d estimate differs by more than this (s); below
+  /// it the observations' velocity compensation (eq. 1) absorbs the difference.
+  double retime_threshold_s = 0.0005;
+  /// No IMU sample for longer than this (s): the estimator drops the frames in the gap and
+  /// restarts after it (shorter gaps are interpolated). Not InputGuardOptions::max_imu_gap_s,
+  /// which only counts a gap ("imu_gap" warning) and is stricter.
+  double imu_gap_restart_s = 0.2;
+  /// After a reset the new window is placed in the old world frame only if the IMU bridges the
+  /// gap within this long (s; dead reckoning drifts quadratically).
+  double max_dead_reckoning_s = 5.0;
+  /// Failure detection (VINS-Mono's failureDetection, relaxed for fast drones): a state faster
+  /// or with larger biases than these, ...
+  double failure_max_speed_m_s = 30.0;
+  double failure_max_accel_bias = 2.5;  ///< m/s^2
+  double failure_max_gyro_bias = 1.0;   ///< rad/s
+  /// ... a jump of the newest state from the last output beyond max_jump_m + max_speed * dt or
+  /// max_turn_deg + max_turn_rate * dt, ...
+  double failure_max_jump_m = 1.0;
+  double failure_max_turn_deg = 50.0;
+  double failure_max_turn_rate_rad_s = 10.0;
+  /// ... or fewer active landmarks than this for longer than failure_max_starved_s.
+  int failure_min_features = 5;
+  double failure_max_starved_s = 2.0;
 };
 
 /// All tuning of the estimator (estimator.yaml). Calibration lives in rig.yaml.
