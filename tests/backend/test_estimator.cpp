@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
+#include <iostream>
 #include <random>
 #include <string>
 #include <vector>
@@ -175,6 +177,9 @@ struct Scenario {
   // Every solve_every-th frame is solved, the others are WindowSolve::kDeferred (a back end
   // behind its input, RunVioRealtime).
   int solve_every = 1;
+  bool mono_only = false;  // the rig is the monocular "side" module alone (module 0)
+  // The rig the estimator is given (the simulator always uses the true one): a calibration error.
+  std::function<RigConfig(RigConfig)> estimator_rig;
 };
 
 // The estimator's state after one processed frame.
@@ -193,6 +198,8 @@ struct RunResult {
   double wall_s = 0.0;
   std::vector<int> frames_sent;
   std::vector<std::int64_t> deferred_stamps;  // frames sent as WindowSolve::kDeferred
+  std::vector<Landmark> landmarks;            // Estimator::Landmarks() at the end
+  InitializationReport init_report;           // at the end
 };
 
 // Projects the landmarks into one camera module at one instant: the measurement a perfect front
@@ -289,7 +296,8 @@ int TotalProcessed(const EstimatorStats& s) {
 }
 
 RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfig()) {
-  const RigConfig rig = MakeRig(sc.with_rgbd);
+  RigConfig rig = MakeRig(sc.with_rgbd);
+  if (sc.mono_only) rig.modules = {rig.modules[kMono]};
   const sim::WaypointTrajectory motion(sc.waypoints, "test trajectory");
   std::vector<ImuSample> imu;
   std::vector<GroundTruthState> imu_truth;
@@ -321,7 +329,7 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
       frames.begin(), frames.end(),
       [](const FrameMeasurement& a, const FrameMeasurement& b) { return a.t_ns < b.t_ns; });
 
-  Estimator estimator(rig, config);
+  Estimator estimator(sc.estimator_rig ? sc.estimator_rig(rig) : rig, config);
   estimator.SetOutputCallback([&](const FrameEstimate& e) { result.outputs.push_back(e); });
   FrameDecision insert;
   insert.action = FrameAction::kInsert;
@@ -352,6 +360,8 @@ RunResult Simulate(const Scenario& sc, const EstimatorConfig& config = TestConfi
   estimator.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.stats = estimator.stats();
+  result.landmarks = estimator.Landmarks();
+  result.init_report = estimator.initialization_report();
   result.window_size = config.backend.window_size;
   return result;
 }
@@ -744,6 +754,80 @@ TEST(Estimator, SilentCameraKeepsEstimateAndLeavesWindow) {
   ASSERT_FALSE(back.empty());
   EXPECT_GT(CountModule(back.front()->window, kMono), 0);
   EXPECT_GT(Delta(*silent.back(), *back.back(), kMono).frames_inserted, 40);
+}
+
+// g. The window's landmarks are the scene points their tracks came from (the simulator's track
+// id is the point's index), in (module, track id) order, observed at least min_observations
+// times and anchored in the window.
+TEST(Estimator, LandmarksMatchScenePoints) {
+  Scenario sc = NoiseFree();
+  sc.duration_s = 3.0;
+  const RunResult r = Simulate(sc);
+  const std::vector<Eigen::Vector3d> points = RoomLandmarks(sc.landmarks, sc.seed);
+  ASSERT_FALSE(r.outputs.empty());
+  // Align the estimate's world frame to the truth's with the last output (position and yaw are
+  // unobservable: the estimator's world frame is its own).
+  const FrameEstimate& last = r.outputs.back();
+  const sim::WaypointTrajectory motion(sc.waypoints, "test trajectory");
+  const Pose3 T_true_est =
+      motion.Evaluate(ToSim(last.t_ns)).T_w_b * Pose3(last.state.q, last.state.p).Inverse();
+  ASSERT_GT(r.landmarks.size(), 50u);
+  std::vector<double> errors;
+  for (std::size_t i = 0; i < r.landmarks.size(); ++i) {
+    const Landmark& l = r.landmarks[i];
+    ASSERT_GE(l.module, 0);
+    ASSERT_LT(l.track_id, static_cast<std::int64_t>(points.size()));
+    if (i > 0) {
+      const Landmark& p = r.landmarks[i - 1];
+      ASSERT_TRUE(p.module < l.module || (p.module == l.module && p.track_id < l.track_id)) << i;
+    }
+    EXPECT_GE(l.observations, TestConfig().backend.min_observations);
+    EXPECT_LE(l.anchor_t_ns, last.t_ns);
+    errors.push_back((T_true_est * l.p_w - points[l.track_id]).norm());
+  }
+  // Exact tracks: most landmarks sit within millimetres of their scene point (a missing
+  // extrinsic would shift all of them by ~0.1 m). A few with a short baseline along their ray
+  // keep a depth error of decimetres after the iteration-bounded solves.
+  std::sort(errors.begin(), errors.end());
+  const double p90 = errors[errors.size() * 9 / 10];
+  EXPECT_LT(errors[errors.size() / 2], 0.005) << r.landmarks.size() << " landmarks";
+  EXPECT_LT(p90, 0.02) << r.landmarks.size() << " landmarks";
+  EXPECT_LT(errors.back(), 0.5) << r.landmarks.size() << " landmarks";
+}
+
+// h. A monocular rig whose given extrinsic is rotated by 90 deg about the body x axis: with
+// ample motion and features the attempts are rejected by the alignment's checks, and the
+// report names the check, while the true extrinsic initializes after fewer attempts. (The
+// wrong rig still initializes eventually, about a second later, with a wrong alignment: the
+// consistency check of two successive alignments is the only guard; docs/BACKEND.md.)
+TEST(Estimator, InitializationReportNamesTheFailingCheck) {
+  Scenario sc = NoiseFree();
+  sc.mono_only = true;
+  sc.duration_s = 4.0;
+  const RunResult good = Simulate(sc);
+  EXPECT_EQ(good.stats.initializations, 1);
+  ASSERT_EQ(good.init_report.cameras.size(), 1u);
+  sc.estimator_rig = [](RigConfig rig) {
+    rig.modules[0].T_imu_cam =
+        Pose3(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2.0, Eigen::Vector3d::UnitX())),
+              Eigen::Vector3d::Zero()) *
+        rig.modules[0].T_imu_cam;
+    return rig;
+  };
+  const RunResult bad = Simulate(sc);
+  ASSERT_EQ(bad.init_report.cameras.size(), 1u);
+  const InitializationReport::Camera& c = bad.init_report.cameras[0];
+  EXPECT_EQ(c.id, "side");
+  EXPECT_GT(c.attempts, good.init_report.cameras[0].attempts);
+  EXPECT_GT(c.best_parallax_deg, 2.0);
+  EXPECT_GT(c.best_features, 20);
+  EXPECT_GT(c.best_accel_excitation, 0.1);
+  EXPECT_TRUE(c.rejected_by == "alignment" || c.rejected_by == "consistency") << c.rejected_by;
+  EXPECT_FALSE(c.reason.empty());
+  const std::string text = bad.init_report.Describe();
+  EXPECT_NE(text.find("camera 'side'"), std::string::npos) << text;
+  EXPECT_NE(text.find("rejected by the " + c.rejected_by + " check"), std::string::npos) << text;
+  std::cout << "true rig: " << good.init_report.Describe() << "rotated rig: " << text;
 }
 
 // Every bit of an output state.
