@@ -135,6 +135,7 @@ FrameDecision Coordinator::OnFrame(const FrameMeasurement& m) {
   d.p_f = static_cast<double>(budgets_[m.module]) / options_.total_features;
   d.p_t = TimePriority(cam);
   d.reason = "ok";
+  d.t_d = t_d_[m.module];
 
   if (t < window_oldest_) {
     d.action = FrameAction::kDrop;

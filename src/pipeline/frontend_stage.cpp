@@ -39,6 +39,7 @@ TrackedFrame SequentialFrontend::Process(const CameraFrame& frame) {
   out.measurement = trackers_[frame.module]->Process(frame, coordinator_.Budget(frame.module),
                                                      coordinator_.ProbeCount());
   out.track_ms = MsSince(start);
+  out.image = frame.image;
   const auto decide = std::chrono::steady_clock::now();
   out.decision = coordinator_.OnFrame(out.measurement);
   out.budgets = coordinator_.Budgets();
@@ -79,9 +80,12 @@ std::vector<std::size_t> ParallelFrontend::DroppedForOverload() const {
   return dropped;
 }
 
-void ParallelFrontend::SetWindowSpan(double t_oldest, double t_newest) {
+void ParallelFrontend::SetFeedback(double t_oldest, double t_newest,
+                                   const std::vector<double>& t_d) {
   std::lock_guard<std::mutex> lock(coordinator_mutex_);
   coordinator_.SetWindowSpan(t_oldest, t_newest);
+  for (std::size_t i = 0; i < t_d.size(); ++i)
+    coordinator_.SetTimeOffset(static_cast<int>(i), t_d[i]);
 }
 
 std::exception_ptr ParallelFrontend::error() const {
@@ -104,6 +108,7 @@ void ParallelFrontend::Worker(int module) {
       const auto start = std::chrono::steady_clock::now();
       out.measurement = trackers_[module]->Process(*frame, budget, probe);
       out.track_ms = MsSince(start);
+      out.image = frame->image;
       std::lock_guard<std::mutex> lock(coordinator_mutex_);
       const auto decide = std::chrono::steady_clock::now();  // after waiting for the mutex
       out.decision = coordinator_.OnFrame(out.measurement);

@@ -2,7 +2,9 @@
 // simulated flight with an accuracy bound that IMU-only dead reckoning from the same start
 // cannot meet, and real EuRoC images at rest.
 #include <algorithm>
+#include <cmath>
 #include <set>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -229,6 +231,41 @@ TEST(VioEndToEnd, OnlineCalibrationConvergesOnTheCalibrationFlight) {
               << result.backend.modules[m].solves_td_free << ", states re-timed "
               << result.backend.modules[m].frames_retimed << "\n";
   }
+}
+
+// Calibration owned once (issue 17): with online t_d on and a rig whose t_d is wrong (0 instead
+// of 5 / 10 / 15 ms), every coordinator decision uses the estimator's current t_d (frame time
+// for the time priority and the attach test), not the rig's.
+TEST(VioEndToEnd, CoordinatorDecisionsUseTheEstimatedTimeOffset) {
+  const std::string dir = testing::MakeTempDir("vio_td_feedback");
+  sim::SimOptions sim_options;
+  sim_options.out_dir = dir;
+  sim_options.overwrite = true;
+  sim_options.duration_s = 5.0;
+  sim::RunSimulation(sim::LoadScenario("calibration"), sim_options);
+  const RigConfig rig = ResolveRigForDataset(dir, "");
+  const EstimatorConfig config = LoadEstimatorConfig(dir + "/estimator.yaml");
+  ASSERT_TRUE(config.backend.estimate_td);
+  std::vector<double> estimated;  // each module's t_d after the latest back-end frame
+  for (const ModuleCalib& m : rig.modules) estimated.push_back(m.t_d);
+  int frames = 0;
+  int moved = 0;  // decisions while the estimate was > 1 ms away from the rig's t_d
+  RunOptions options;
+  options.after_frame = [&](const backend::Estimator& e) {
+    for (std::size_t m = 0; m < estimated.size(); ++m) {
+      estimated[m] = e.Calibration(static_cast<int>(m)).t_d;
+    }
+  };
+  options.on_frame = [&](const FrameRecord& f) {
+    ++frames;
+    ASSERT_EQ(f.t_d, estimated[f.module]) << "frame " << frames << " of module " << f.module;
+    moved += std::abs(estimated[f.module] - rig.modules[f.module].t_d) > 0.001;
+  };
+  auto source = OpenAslDataset(dir, rig);
+  const RunResult result = RunVio(source.get(), rig, config, options);
+  EXPECT_GT(frames, 200);
+  EXPECT_GT(moved, 50) << "the t_d estimate never left the rig's value: nothing was tested";
+  std::cout << moved << " of " << frames << " decisions with t_d > 1 ms from the rig's\n";
 }
 
 // ci_flight (24 s) with every camera switched `off` at t_off and `on` again at t_on (scripted

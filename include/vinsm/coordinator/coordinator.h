@@ -25,6 +25,7 @@ struct FrameDecision {
   double p_t = 0.0;          ///< time priority exp(-k dt_i) (paper eq. 3)
   int dominated_by = -1;     ///< module that beat this frame on both priorities (kDrop)
   double attach_to_t = 0.0;  ///< kAttach: time (s, stamp + t_d) of the state it joins
+  double t_d = 0.0;          ///< the module's time offset (s) this decision used
 };
 
 /// The front-end coordinator (paper section II-B): the only component that sees all cameras.
@@ -61,7 +62,8 @@ class Coordinator {
   /// and the silence limit follows the window span.
   void SetWindowSpan(double t_oldest, double t_newest);
 
-  /// Updates a module's time offset (online t_d estimation).
+  /// Updates a module's time offset (online t_d estimation: the estimator's current value,
+  /// VioPipeline's feedback after every back-end frame).
   void SetTimeOffset(int module, double t_d) { t_d_[module] = t_d; }
 
  private:

@@ -23,6 +23,7 @@ struct TrackedFrame {
   std::vector<int> budgets;     ///< all cameras' budgets right after this frame's reallocation
   double track_ms = 0.0;        ///< wall time of the front end (FeatureTracker::Process)
   double coordinator_ms = 0.0;  ///< wall time of the coordinator's decision and reallocation
+  cv::Mat image;  ///< the frame's (left) image, sharing its pixels (visualisation, vinsm_node)
 };
 
 /// Front ends of all modules plus the coordinator, driven sequentially in input order: the
@@ -62,8 +63,9 @@ class ParallelFrontend {
   void Finish();
   /// Frames dropped because a front end was still busy, per module.
   std::vector<std::size_t> DroppedForOverload() const;
-  /// Back-end feedback to the coordinator (Coordinator::SetWindowSpan); any thread.
-  void SetWindowSpan(double t_oldest, double t_newest);
+  /// Back-end feedback to the coordinator (Coordinator::SetWindowSpan, SetTimeOffset per
+  /// module: `t_d` has one entry per module); any thread.
+  void SetFeedback(double t_oldest, double t_newest, const std::vector<double>& t_d);
   /// The first exception a worker threw, or null. Check after Finish().
   std::exception_ptr error() const;
 

@@ -23,8 +23,8 @@ struct RealtimeOptions {
   /// backlog, and a back end that stays behind still solves every max + 1 frames. 0: every
   /// frame is solved, and under overload the full queue drops the oldest frames instead.
   int max_deferred_solves = 3;
-  /// The back end takes a frame once IMU samples up to stamp + t_d + margin have been added,
-  /// so the estimator never has to hold it back (room for online t_d changes).
+  /// The back end takes a frame once IMU samples up to stamp + t_d + margin have been added
+  /// (t_d: the estimator's current value), so the estimator never has to hold it back.
   double imu_margin_s = 0.005;
   /// Measurements read (and images decoded) ahead of their release time.
   std::size_t read_ahead = 64;
@@ -78,15 +78,16 @@ struct RealtimeRunResult {
   RealtimeStats realtime;
 };
 
-/// Plays `source` at sensor rate (times `realtime.speed`) through the concurrent pipeline:
-/// a reader thread decodes ahead; the player (calling thread) releases every measurement at its
-/// stamp on steady_clock; IMU samples go to the IMU-propagation thread and to the back-end
-/// thread; frames go to ParallelFrontend (one thread per camera, coordinator behind a mutex),
-/// whose forwarded frames reach the back-end thread through a bounded queue. The back end owns
-/// the Estimator and publishes each estimate into a slot that the propagation thread reads
-/// without ever waiting on a solve. `config.sequential` is forced false (wall-clock solver
-/// budget). options.after_frame runs on the back-end thread. Not deterministic. Rethrows the
-/// first exception of any stage after stopping all threads.
+/// Plays `source` at sensor rate (times `realtime.speed`) through the concurrent VioPipeline
+/// (FrontendKind::kParallelImages; vinsm_node feeds the same): a reader thread decodes ahead;
+/// the player (calling thread) releases every measurement at its stamp on steady_clock; IMU
+/// samples go to the IMU-propagation thread (VioPipeline::PropagateImu) and to the back end;
+/// frames go to the pipeline's front-end threads, whose forwarded frames reach the back-end
+/// thread (VioPipeline::RunBackend) through a bounded queue. The back end publishes each
+/// estimate into a slot that the propagation thread reads without ever waiting on a solve.
+/// `config.sequential` is forced false (wall-clock solver budget). Every RunOptions field
+/// works (threads: see RunOptions). Not deterministic. Rethrows the first exception of any
+/// stage after stopping all threads.
 RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig,
                                  const EstimatorConfig& config, const RunOptions& options = {},
                                  const RealtimeOptions& realtime = {});

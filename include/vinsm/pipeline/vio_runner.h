@@ -37,24 +37,29 @@ struct FrameRecord {
   int tracked = 0;        ///< tfn_i: features tracked from the module's previous frame
   int features = 0;       ///< features in the measurement (tracked + newly detected)
   FrameAction action = FrameAction::kInsert;
-  static FrameRecord Of(const FrameMeasurement& m, FrameAction action);
+  double t_d = 0.0;  ///< the module's time offset (s) the coordinator used (FrameDecision::t_d)
+  static FrameRecord Of(const FrameMeasurement& m, const FrameDecision& decision);
 };
 
+/// What a run reports as it goes and keeps; every mode (RunVio, RunVioOnTracks, RunVioRealtime,
+/// vinsm_node) honours every field through VioPipeline (vinsm/pipeline/vio_pipeline.h).
 struct RunOptions {
   /// Module indices (into the dataset's rig) to use; empty: all. The others' frames are skipped.
   std::vector<int> cameras;
   /// Called after every frame the back end processed, with the estimator (tests, progress).
+  /// In real time it runs on the back-end thread.
   std::function<void(const backend::Estimator&)> after_frame;
   /// Called once per frame of a selected module, after the coordinator's decision, in decision
   /// order. In real time it runs on a front-end thread under the coordinator mutex: keep it quick.
   std::function<void(const FrameRecord&)> on_frame;
-  /// Sequential drivers (RunVio, RunVioOnTracks): called with every camera-rate estimate and
-  /// every IMU-rate row as they are made, so a long or live run can stream its outputs.
+  /// Called with every camera-rate estimate (back-end side) and every IMU-rate row (IMU-rate
+  /// side) as they are made, so a long or live run can stream its outputs. In real time they
+  /// run on the back-end and the IMU-propagation thread: keep them quick.
   std::function<void(const backend::FrameEstimate&)> on_estimate;
   std::function<void(const StampedPose&)> on_imu_rate;
-  /// Sequential drivers: false leaves RunResult's per-row outputs (trajectory, states,
-  /// imu_rate, per-frame front-end and coordinator times) empty, so memory does not grow with
-  /// the run length (docs/BENCHMARKS.md, "Soak"); counters and calibration are still filled.
+  /// false leaves RunResult's per-row outputs (trajectory, states, imu_rate, per-frame
+  /// front-end and coordinator times) empty, so memory does not grow with the run length
+  /// (docs/BENCHMARKS.md, "Soak"); counters and calibration are still filled.
   bool keep_rows = true;
 };
 
@@ -81,12 +86,13 @@ struct RunResult {
 };
 
 /// The rig restricted to `cameras` (indices into rig.modules, in the given order). Throws
-/// vinsm::Error for an index out of range or a repeated index.
+/// vinsm::Error for an index out of range or a repeated index (ModuleSelection uses it).
 RigConfig SelectModules(const RigConfig& rig, const std::vector<int>& cameras);
 
 /// Runs the whole estimator over a measurement stream in the deterministic sequential mode:
-/// each frame goes through its module's front end with the coordinator's budget, the
-/// coordinator decides, and the back end takes the IMU and the forwarded frames.
+/// feeds a VioPipeline (FrontendKind::kImages) in stream order: each frame goes through its
+/// module's front end with the coordinator's budget, the coordinator decides, and the back end
+/// takes the IMU and the forwarded frames.
 RunResult RunVio(MeasurementSource* source, const RigConfig& rig, const EstimatorConfig& config,
                  const RunOptions& options = {});
 

@@ -22,9 +22,6 @@
 namespace vinsm::ros_node {
 namespace {
 
-// IMU samples kept by the IMU callback for re-basing on an estimate (10 s at 200 Hz): estimates
-// lag the newest sample by the reorder delay plus a solve.
-constexpr std::size_t kRecentImuSamples = 2000;
 // Frames whose estimate has not come yet (they wait for IMU, or were dropped by the back end).
 constexpr std::size_t kKeptFramePoints = 64;
 // Time going back by more than this restarts the estimator (a bag played again, `rosbag play -l`).
@@ -123,10 +120,9 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
       rig_(LoadRigConfig(params.rig_path)),
       config_(params.config_path.empty() ? EstimatorConfig{}
                                          : LoadEstimatorConfig(params.config_path)),
-      input_(rig_, params.input),
-      propagator_(GravityW(rig_.imu.gravity_magnitude)) {
-  ValidateAgainstRig(config_, static_cast<int>(rig_.modules.size()));
-  if (config_.sequential) cv::setNumThreads(1);
+      input_(rig_, params.input) {
+  run_options_.keep_rows = false;  // a node runs for hours: outputs are published, not kept
+  run_options_.on_estimate = [this](const backend::FrameEstimate& e) { OnEstimate(e); };
   odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("odometry", 100);
   imu_odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("imu_odometry", 1000);
   path_pub_ = pnh_.advertise<nav_msgs::Path>("path", 2);
@@ -140,7 +136,7 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
     module_pubs_.push_back(pubs);
   }
   path_.header.frame_id = params_.world_frame;
-  ResetPipeline();
+  StartPipeline();
 }
 
 VinsmNode::~VinsmNode() {
@@ -152,6 +148,7 @@ VinsmNode::~VinsmNode() {
   }
   input_cv_.notify_all();
   if (processing_.joinable()) processing_.join();
+  StopPipeline();
 }
 
 void VinsmNode::Start() {
@@ -216,35 +213,17 @@ void VinsmNode::OnImu(const sensor_msgs::ImuConstPtr& msg) {
   input_cv_.notify_one();
   if (restart) {
     ROS_WARN("vinsm_node: IMU time jumped back by more than 1 s: restarting the estimator");
-    recent_imu_.clear();
-    propagating_ = false;
   }
-  if (!recent_imu_.empty() && s.t_ns <= recent_imu_.back().t_ns) return;
-  recent_imu_.push_back(s);
-  if (recent_imu_.size() > kRecentImuSamples) recent_imu_.pop_front();
-  PublishImuRate(s);
-}
-
-void VinsmNode::PublishImuRate(const ImuSample& sample) {
-  backend::FrameEstimate estimate;
-  bool fresh = false;
+  // This callback is the pipeline's IMU-rate thread. Until the release thread has replaced a
+  // restarted pipeline, the old one ignores the samples (not after its newest).
+  std::shared_ptr<VioPipeline> pipeline;
   {
-    std::lock_guard<std::mutex> lock(estimate_mutex_);
-    if (slot_.generation != used_generation_) {
-      used_generation_ = slot_.generation;
-      propagating_ = false;
-    }
-    if (slot_.seq != used_seq_) {
-      used_seq_ = slot_.seq;
-      estimate = slot_.estimate;
-      fresh = true;
-    }
+    std::lock_guard<std::mutex> lock(pipeline_mutex_);
+    pipeline = pipeline_;
   }
-  // The estimate is older than this sample: replay the samples since (including this one).
-  if (fresh && propagator_.Rebase(estimate.state, estimate.t_ns, recent_imu_)) propagating_ = true;
-  if (!propagating_) return;
-  const ImuState& s = propagator_.Propagate(sample);  // no-op when the re-basing reached it
-  imu_odometry_pub_.publish(Odometry(s, sample.gyro - s.bg, ToRos(sample.t_ns), params_));
+  if (const ImuState* state = pipeline->PropagateImu(s)) {
+    imu_odometry_pub_.publish(Odometry(*state, s.gyro - state->bg, ToRos(s.t_ns), params_));
+  }
 }
 
 void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg) {
@@ -275,17 +254,48 @@ void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageCons
 
 // ---- processing thread --------------------------------------------------------------------------
 
-void VinsmNode::ResetPipeline() {
+void VinsmNode::StartPipeline() {
   guard_ = std::make_unique<InputGuard>(nullptr, rig_);
   guard_logged_ = 0;
-  frontend_ = std::make_unique<SequentialFrontend>(rig_, config_);
-  estimator_ = std::make_unique<backend::Estimator>(rig_, config_);
-  estimator_->SetOutputCallback([this](const backend::FrameEstimate& e) { OnEstimate(e); });
   points_.clear();
   path_.poses.clear();
   last_path_publish_ = ros::Time();
-  std::lock_guard<std::mutex> lock(estimate_mutex_);
-  ++slot_.generation;
+  auto pipeline = std::make_shared<VioPipeline>(rig_, config_, run_options_,
+                                                FrontendKind::kParallelImages, concurrency_);
+  pipeline->SetBackendFrameTap([this](const TrackedFrame& tf) { OnBackendFrame(tf); });
+  {
+    std::lock_guard<std::mutex> lock(pipeline_mutex_);
+    pipeline_ = pipeline;
+  }
+  backend_ = std::thread([pipeline] {
+    try {
+      pipeline->RunBackend();
+    } catch (const std::exception& e) {
+      ROS_FATAL_STREAM("vinsm_node: back end stopped: " << e.what());
+      ros::shutdown();
+    }
+  });
+}
+
+void VinsmNode::StopPipeline() {
+  if (!pipeline_) return;
+  pipeline_->CloseInput();
+  if (backend_.joinable()) backend_.join();
+  if (std::exception_ptr e = pipeline_->FrontendError()) {
+    try {
+      std::rethrow_exception(e);
+    } catch (const std::exception& what) {
+      ROS_ERROR_STREAM("vinsm_node: a front end stopped: " << what.what());
+    }
+  }
+  const std::vector<ModuleRealtimeStats> counts = pipeline_->RealtimeCounts();
+  for (std::size_t i = 0; i < counts.size(); ++i) {
+    ROS_INFO_STREAM("vinsm_node: module "
+                    << rig_.modules[i].id << ": " << counts[i].frames_to_backend
+                    << " frames to the back end, " << counts[i].dropped_overload_frontend
+                    << " dropped behind a busy front end, " << counts[i].dropped_overload_backend
+                    << " behind a busy back end");
+  }
 }
 
 void VinsmNode::ProcessLoop() {
@@ -298,8 +308,8 @@ void VinsmNode::ProcessLoop() {
       if (reset_requested_) {
         reset_requested_ = false;
         lock.unlock();
-        estimator_->Finish();
-        ResetPipeline();
+        StopPipeline();
+        StartPipeline();
         continue;
       }
       const bool idle = std::chrono::steady_clock::now() - last_imu_wall_ >
@@ -307,8 +317,15 @@ void VinsmNode::ProcessLoop() {
       input_.Release(idle, &batch_);
       LogNewWarnings(input_.diagnostics(), &diagnostics_logged_);
     }
+    // The release thread is the pipeline's feeder, as the player is in RunVioRealtime.
     for (Measurement& m : batch_) {
-      if (guard_->Admit(&m)) Process(m);
+      if (!guard_->Admit(&m)) continue;
+      if (const auto* imu = std::get_if<ImuSample>(&m)) {
+        pipeline_->SubmitImu(*imu);
+        continue;
+      }
+      auto& frame = std::get<CameraFrame>(m);
+      if (pipeline_->Select(&frame.module)) pipeline_->SubmitImage(std::move(frame));
     }
     LogNewWarnings(guard_->diagnostics(), &guard_logged_);
   }
@@ -321,22 +338,11 @@ void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logg
   }
 }
 
-void VinsmNode::Process(Measurement& m) {
-  if (const auto* imu = std::get_if<ImuSample>(&m)) {
-    estimator_->AddImu(*imu);
-    return;
-  }
-  ProcessFrame(std::get<CameraFrame>(m));
-}
-
-void VinsmNode::ProcessFrame(CameraFrame& frame) {
-  const TrackedFrame tf = frontend_->Process(frame);
+void VinsmNode::OnBackendFrame(const TrackedFrame& tf) {
   KeepPoints(tf);
-  estimator_->AddFrame(tf.measurement, tf.decision);
-  const auto [oldest, newest] = estimator_->WindowSpan();
-  frontend_->coordinator().SetWindowSpan(oldest, newest);
-  if (module_pubs_[static_cast<std::size_t>(frame.module)].tracks.getNumSubscribers() > 0) {
-    PublishTracks(frame, tf);
+  if (module_pubs_[static_cast<std::size_t>(tf.measurement.module)].tracks.getNumSubscribers() >
+      0) {
+    PublishTracks(tf);
   }
 }
 
@@ -348,7 +354,7 @@ void VinsmNode::KeepPoints(const TrackedFrame& tf) {
   FramePoints fp;
   fp.module = fm.module;
   fp.stamp_ns = fm.t_ns;
-  const ModuleCalib calib = estimator_->Calibration(fm.module);
+  const ModuleCalib calib = pipeline_->Calibration(fm.module);
   std::optional<Pose3> T_left_right;
   if (calib.T_imu_cam1) T_left_right = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
   for (const FeatureObservation& f : fm.features) {
@@ -366,9 +372,10 @@ void VinsmNode::KeepPoints(const TrackedFrame& tf) {
 
 // Tracks coloured by length, blue (new) to red (>= 20 frames), with the budget and decision in
 // the corner, as `vinsm track --viz` draws them.
-void VinsmNode::PublishTracks(const CameraFrame& frame, const TrackedFrame& tf) {
+void VinsmNode::PublishTracks(const TrackedFrame& tf) {
+  const FrameMeasurement& frame = tf.measurement;
   cv::Mat vis;
-  cv::cvtColor(frame.image, vis, cv::COLOR_GRAY2BGR);
+  cv::cvtColor(tf.image, vis, cv::COLOR_GRAY2BGR);
   for (const FeatureObservation& f : tf.measurement.features) {
     const double a = std::min(1.0, (f.track_length - 1) / 19.0);
     const cv::Scalar colour(255 * (1.0 - a), 0, 255 * a);
@@ -396,11 +403,6 @@ void VinsmNode::PublishTracks(const CameraFrame& frame, const TrackedFrame& tf) 
 }
 
 void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
-  {
-    std::lock_guard<std::mutex> lock(estimate_mutex_);
-    ++slot_.seq;
-    slot_.estimate = e;
-  }
   const ros::Time stamp = ToRos(e.t_ns);
   const Pose3 T_w_b(e.state.q, e.state.p);
   // Angular velocity is not part of the window state: the IMU-rate topic carries it.
@@ -419,7 +421,7 @@ void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
   }
 
   const ModuleCalib& rig_module = rig_.modules[static_cast<std::size_t>(e.module)];
-  const ModuleCalib calib = estimator_->Calibration(e.module);
+  const ModuleCalib calib = pipeline_->Calibration(e.module);
   std::vector<geometry_msgs::TransformStamped> transforms;
   transforms.push_back(Transform(T_w_b, stamp, params_.world_frame, params_.body_frame));
   transforms.push_back(

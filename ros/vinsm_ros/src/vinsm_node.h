@@ -24,9 +24,8 @@
 #include "vinsm/backend/estimator.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
-#include "vinsm/imu/imu_propagator.h"
-#include "vinsm/pipeline/frontend_stage.h"
 #include "vinsm/pipeline/input_guard.h"
+#include "vinsm/pipeline/vio_pipeline.h"
 
 namespace vinsm::ros_node {
 
@@ -46,11 +45,11 @@ struct NodeParams {
 /// Reads NodeParams from the private node handle. Throws vinsm::Error without ~rig.
 NodeParams ReadNodeParams(const ros::NodeHandle& pnh);
 
-/// The live estimator: ROS callbacks feed a LiveInput (mutex held for the push only); one
-/// processing thread runs front ends + coordinator + back end in stamp order (the sequential
-/// pipeline of RunVio); the IMU callback, on its own callback queue and spinner, publishes
-/// IMU-rate odometry from an ImuPropagator re-based on each new estimate, which it copies
-/// under a short mutex (it never waits for a solve).
+/// The live estimator, fed like the real-time driver (docs/ROS.md, docs/DESIGN.md "Threads"):
+/// ROS callbacks feed a LiveInput (mutex held for the push only); the release thread hands the
+/// time-ordered stream to a concurrent VioPipeline (front-end threads, back-end thread with
+/// deferred solves and bounded queues: RunVioRealtime's path); the IMU callback, on its own
+/// callback queue and spinner, is the pipeline's IMU-rate thread (it never waits for a solve).
 class VinsmNode {
  public:
   /// Loads the rig and estimator configuration and advertises the outputs. Throws vinsm::Error.
@@ -74,23 +73,19 @@ class VinsmNode {
     std::int64_t stamp_ns = 0;
     std::vector<Eigen::Vector3d> p_c;
   };
-  /// The newest estimate, handed from the processing thread to the IMU callback.
-  struct EstimateSlot {
-    std::uint64_t seq = 0;         ///< estimates so far
-    std::uint64_t generation = 0;  ///< bumped on reset: stop propagating the old estimate
-    backend::FrameEstimate estimate;
-  };
 
   void OnImu(const sensor_msgs::ImuConstPtr& msg);
   void OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg);
-  void PublishImuRate(const ImuSample& sample);
 
   void ProcessLoop();
-  void ResetPipeline();
-  void Process(Measurement& m);
-  void ProcessFrame(CameraFrame& frame);
+  /// Release thread: a new pipeline and its back-end thread (after StopPipeline).
+  void StartPipeline();
+  /// Release thread: ends the pipeline's input and joins its back-end thread.
+  void StopPipeline();
+  // Back-end thread (pipeline callbacks).
   void OnEstimate(const backend::FrameEstimate& e);
-  void PublishTracks(const CameraFrame& frame, const TrackedFrame& tf);
+  void OnBackendFrame(const TrackedFrame& tf);
+  void PublishTracks(const TrackedFrame& tf);
   void KeepPoints(const TrackedFrame& tf);
   /// ROS_WARNs the messages of `diagnostics` after the first *logged, and counts them.
   static void LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged);
@@ -100,6 +95,8 @@ class VinsmNode {
   NodeParams params_;
   RigConfig rig_;
   EstimatorConfig config_;
+  RunOptions run_options_;       ///< the pipeline's callbacks (on_estimate); no rows kept
+  RealtimeOptions concurrency_;  ///< queues and deferral, as `vinsm run --realtime`
 
   // Subscriptions: images on the global callback queue, the IMU on its own.
   ros::CallbackQueue imu_queue_;
@@ -114,7 +111,7 @@ class VinsmNode {
   std::vector<ModulePubs> module_pubs_;
   tf2_ros::TransformBroadcaster tf_;
 
-  // Input, shared by the callbacks and the processing thread.
+  // Input, shared by the callbacks and the release thread.
   std::mutex input_mutex_;
   std::condition_variable input_cv_;
   LiveInput input_;
@@ -123,29 +120,24 @@ class VinsmNode {
   bool reset_requested_ = false;
   std::chrono::steady_clock::time_point last_imu_wall_;
 
-  // Processing thread only.
+  // The pipeline: replaced by the release thread on a restart; the IMU callback takes a
+  // reference under the mutex, so an old pipeline lives until its last IMU-rate output.
+  std::mutex pipeline_mutex_;
+  std::shared_ptr<VioPipeline> pipeline_;
+  std::thread backend_;
+
+  // Release thread only.
   // What RunVio's InputGuard checks beyond LiveInput (black, saturated images, depth holes,
   // timing), on the released stream.
   std::unique_ptr<InputGuard> guard_;
   std::size_t guard_logged_ = 0;
-  std::unique_ptr<SequentialFrontend> frontend_;
-  std::unique_ptr<backend::Estimator> estimator_;
-  std::deque<FramePoints> points_;
-  nav_msgs::Path path_;
-  ros::Time last_path_publish_;
   std::vector<Measurement> batch_;
   std::thread processing_;
 
-  // Estimate hand-over.
-  std::mutex estimate_mutex_;
-  EstimateSlot slot_;
-
-  // IMU callback only.
-  std::deque<ImuSample> recent_imu_;
-  ImuPropagator propagator_;
-  std::uint64_t used_seq_ = 0;
-  std::uint64_t used_generation_ = 0;
-  bool propagating_ = false;
+  // Back-end thread only (cleared by the release thread while no back end runs).
+  std::deque<FramePoints> points_;
+  nav_msgs::Path path_;
+  ros::Time last_path_publish_;
 };
 
 }  // namespace vinsm::ros_node

@@ -52,6 +52,10 @@ constexpr double kFinalRotationBoundDeg = 1.0;
 // (measured 5-11 s with a load of 15 on 2 cores: 0.05-0.18 m) and the IMU-rate accuracy is only
 // reported (test_vio_end_to_end checks the same ImuPropagator output offline).
 constexpr double kKeptUpS = 1.0;
+// Longest sensor-time gap between camera-rate estimates once tracking: a back end that defers
+// at most 3 solves in a row solves every few frames, also on a loaded machine; a stalled one
+// fails this.
+constexpr double kMaxOdometryGapS = 1.5;
 
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path);
@@ -224,20 +228,25 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   node.Stop();
   EXPECT_EQ(node.exit_code(), 0) << ReadFile(dir + "/node.log");
 
-  // Camera rate: every processed frame gives one odometry message, so their count approaches
-  // the sum of the camera rates over the tracked time (frames the coordinator drops, and the
-  // initialization, take some away).
+  // Camera rate: every solve gives one odometry message. The node runs the real-time driver's
+  // pipeline: when its back end falls behind (a loaded machine) frames wait in bounded queues
+  // (the oldest dropped, counted in node.log) and up to 3 in a row are inserted without a solve
+  // of their own, so the rate is between a fraction and all of the summed camera rates; what
+  // must hold is that the estimate keeps coming (no gap of seconds) while tracking.
   ASSERT_GT(rx.odometry.size(), 10u) << ReadFile(dir + "/node.log");
   double camera_rate_hz = 0.0;
   for (const ModuleCalib& m : rig.modules) camera_rate_hz += m.rate_hz;
   const double tracked_s = rx.odometry.back().t - rx.odometry.front().t;
   const double odometry_hz = static_cast<double>(rx.odometry.size() - 1) / tracked_s;
   EXPECT_GT(tracked_s, kDuration - 6.0) << "initialized late";
-  EXPECT_GT(odometry_hz, 0.5 * camera_rate_hz);
+  EXPECT_GT(odometry_hz, 0.05 * camera_rate_hz);
   EXPECT_LE(odometry_hz, camera_rate_hz * 1.05);
+  double max_gap_s = 0.0;
   for (std::size_t i = 1; i < rx.odometry.size(); ++i) {
     ASSERT_GT(rx.odometry[i].t, rx.odometry[i - 1].t) << "camera-rate stamps not increasing";
+    max_gap_s = std::max(max_gap_s, rx.odometry[i].t - rx.odometry[i - 1].t);
   }
+  EXPECT_LT(max_gap_s, kMaxOdometryGapS);
 
   // IMU rate: from its first message on, one message per IMU sample, none missing. It starts
   // with the first IMU sample after the first estimate reached the IMU callback: the samples
@@ -274,11 +283,11 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   EXPECT_GT(rx.clouds, 0);
 
   std::cout << "camera-rate odometry " << rx.odometry.size() << " msgs (" << odometry_hz
-            << " Hz of " << camera_rate_hz << "), IMU-rate " << rx.imu_odometry.size() << " of "
-            << imu_from_first << " IMU msgs after the first (" << imu_hz
-            << " Hz); final error camera-rate " << cam.position << " m / " << cam.rotation_deg
-            << " deg (ATE " << cam.ate << " m), IMU-rate " << imu.position << " m / "
-            << imu.rotation_deg << " deg; IMU-rate output from "
+            << " Hz of " << camera_rate_hz << ", longest gap " << max_gap_s << " s), IMU-rate "
+            << rx.imu_odometry.size() << " of " << imu_from_first << " IMU msgs after the first ("
+            << imu_hz << " Hz); final error camera-rate " << cam.position << " m / "
+            << cam.rotation_deg << " deg (ATE " << cam.ate << " m), IMU-rate " << imu.position
+            << " m / " << imu.rotation_deg << " deg; IMU-rate output from "
             << first_imu_rate - rx.odometry.front().t << " s after the first estimate; play "
             << play_wall << " s, output ended " << lag_s << " s after the bag, total "
             << Now() - start << " s\n";
