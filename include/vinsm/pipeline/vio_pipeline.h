@@ -159,6 +159,8 @@ class VioPipeline {
 
   /// Back-end thread (or sequential feeder): the current calibration of a selected module.
   ModuleCalib Calibration(int module) const { return estimator_.Calibration(module); }
+  /// Back-end thread (or sequential feeder): the window's landmarks (Estimator::Landmarks).
+  std::vector<backend::Landmark> Landmarks() const { return estimator_.Landmarks(); }
 
   /// After every thread is done: the recorded result with the back-end statistics and the
   /// final calibration. wall_s, data_span_s and input are the driver's.

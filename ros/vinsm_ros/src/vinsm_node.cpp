@@ -11,10 +11,9 @@
 #include <nav_msgs/Odometry.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
-#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "vinsm/backend/factors/triangulation.h"
+#include "vinsm/backend/landmark.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/image_decode.h"
@@ -22,8 +21,6 @@
 namespace vinsm::ros_node {
 namespace {
 
-// Frames whose estimate has not come yet (they wait for IMU, or were dropped by the back end).
-constexpr std::size_t kKeptFramePoints = 64;
 // Time going back by more than this restarts the estimator (a bag played again, `rosbag play -l`).
 constexpr std::int64_t kRestartJumpNs = 1'000'000'000;
 
@@ -123,6 +120,7 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
       input_(rig_, params.input) {
   run_options_.keep_rows = false;  // a node runs for hours: outputs are published, not kept
   run_options_.on_estimate = [this](const backend::FrameEstimate& e) { OnEstimate(e); };
+  run_options_.after_frame = [this](const backend::Estimator&) { PublishLandmarks(); };
   odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("odometry", 100);
   imu_odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("imu_odometry", 1000);
   path_pub_ = pnh_.advertise<nav_msgs::Path>("path", 2);
@@ -257,12 +255,17 @@ void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageCons
 void VinsmNode::StartPipeline() {
   guard_ = std::make_unique<InputGuard>(nullptr, rig_);
   guard_logged_ = 0;
-  points_.clear();
   path_.poses.clear();
   last_path_publish_ = ros::Time();
+  cloud_stamp_ = ros::Time();
   auto pipeline = std::make_shared<VioPipeline>(rig_, config_, run_options_,
                                                 FrontendKind::kParallelImages, concurrency_);
-  pipeline->SetBackendFrameTap([this](const TrackedFrame& tf) { OnBackendFrame(tf); });
+  pipeline->SetBackendFrameTap([this](const TrackedFrame& tf) {
+    if (module_pubs_[static_cast<std::size_t>(tf.measurement.module)].tracks.getNumSubscribers() >
+        0) {
+      PublishTracks(tf);
+    }
+  });
   {
     std::lock_guard<std::mutex> lock(pipeline_mutex_);
     pipeline_ = pipeline;
@@ -338,38 +341,6 @@ void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logg
   }
 }
 
-void VinsmNode::OnBackendFrame(const TrackedFrame& tf) {
-  KeepPoints(tf);
-  if (module_pubs_[static_cast<std::size_t>(tf.measurement.module)].tracks.getNumSubscribers() >
-      0) {
-    PublishTracks(tf);
-  }
-}
-
-// The features of a frame with metric depth (RGB-D depth, or stereo triangulation with the
-// current extrinsics), in its camera frame, until the frame's estimate places them in the world.
-void VinsmNode::KeepPoints(const TrackedFrame& tf) {
-  const FrameMeasurement& fm = tf.measurement;
-  if (fm.with_depth == 0 && fm.stereo_matched == 0) return;
-  FramePoints fp;
-  fp.module = fm.module;
-  fp.stamp_ns = fm.t_ns;
-  const ModuleCalib calib = pipeline_->Calibration(fm.module);
-  std::optional<Pose3> T_left_right;
-  if (calib.T_imu_cam1) T_left_right = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
-  for (const FeatureObservation& f : fm.features) {
-    if (f.depth > 0.0) {
-      fp.p_c.push_back(Eigen::Vector3d(f.xy.x(), f.xy.y(), 1.0) * f.depth);
-    } else if (f.has_right && T_left_right) {
-      if (auto p = backend::TriangulateStereo(*T_left_right, f.xy, f.xy_right, 0.1)) {
-        fp.p_c.push_back(*p);
-      }
-    }
-  }
-  points_.push_back(std::move(fp));
-  if (points_.size() > kKeptFramePoints) points_.pop_front();
-}
-
 // Tracks coloured by length, blue (new) to red (>= 20 frames), with the budget and decision in
 // the corner, as `vinsm track --viz` draws them.
 void VinsmNode::PublishTracks(const TrackedFrame& tf) {
@@ -442,31 +413,31 @@ void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
   SetPose(calib.T_imu_cam, &extrinsic.pose);
   pubs.extrinsic.publish(extrinsic);
 
-  const auto it = std::find_if(points_.begin(), points_.end(), [&](const FramePoints& fp) {
-    return fp.module == e.module && fp.stamp_ns == e.stamp_ns;
-  });
-  if (it == points_.end()) return;
-  if (cloud_pub_.getNumSubscribers() > 0) {
-    const Pose3 T_w_c = T_w_b * calib.T_imu_cam;
-    sensor_msgs::PointCloud2 cloud;
-    cloud.header.stamp = stamp;
-    cloud.header.frame_id = params_.world_frame;
-    sensor_msgs::PointCloud2Modifier modifier(cloud);
-    modifier.setPointCloud2FieldsByString(1, "xyz");
-    modifier.resize(it->p_c.size());
-    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
-    for (const Eigen::Vector3d& p_c : it->p_c) {
-      const Eigen::Vector3d p_w = T_w_c * p_c;
-      *x = static_cast<float>(p_w.x());
-      *y = static_cast<float>(p_w.y());
-      *z = static_cast<float>(p_w.z());
-      ++x;
-      ++y;
-      ++z;
-    }
-    cloud_pub_.publish(cloud);
+  cloud_stamp_ = stamp;
+}
+
+// The window's landmarks as the estimator holds them after the frame (world frame), once per
+// new estimate: after_frame runs once the estimator is done with the frame.
+void VinsmNode::PublishLandmarks() {
+  if (cloud_stamp_.isZero() || cloud_pub_.getNumSubscribers() == 0) return;
+  const std::vector<backend::Landmark> landmarks = pipeline_->Landmarks();
+  sensor_msgs::PointCloud2 cloud;
+  cloud.header.stamp = cloud_stamp_;
+  cloud_stamp_ = ros::Time();
+  cloud.header.frame_id = params_.world_frame;
+  sensor_msgs::PointCloud2Modifier modifier(cloud);
+  modifier.setPointCloud2FieldsByString(1, "xyz");
+  modifier.resize(landmarks.size());
+  sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+  for (const backend::Landmark& l : landmarks) {
+    *x = static_cast<float>(l.p_w.x());
+    *y = static_cast<float>(l.p_w.y());
+    *z = static_cast<float>(l.p_w.z());
+    ++x;
+    ++y;
+    ++z;
   }
-  points_.erase(points_.begin(), it + 1);
+  cloud_pub_.publish(cloud);
 }
 
 }  // namespace vinsm::ros_node

@@ -4,8 +4,6 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
-#include <deque>
-#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -67,12 +65,6 @@ class VinsmNode {
     ros::Publisher extrinsic;  ///< ~camera/<id>/extrinsic: T_imu_cam0 as estimated
     ros::Publisher tracks;     ///< ~camera/<id>/tracks: feature-track image
   };
-  /// Camera-frame points of one frame's features with metric depth, kept until its estimate.
-  struct FramePoints {
-    int module = -1;
-    std::int64_t stamp_ns = 0;
-    std::vector<Eigen::Vector3d> p_c;
-  };
 
   void OnImu(const sensor_msgs::ImuConstPtr& msg);
   void OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg);
@@ -84,9 +76,8 @@ class VinsmNode {
   void StopPipeline();
   // Back-end thread (pipeline callbacks).
   void OnEstimate(const backend::FrameEstimate& e);
-  void OnBackendFrame(const TrackedFrame& tf);
   void PublishTracks(const TrackedFrame& tf);
-  void KeepPoints(const TrackedFrame& tf);
+  void PublishLandmarks();
   /// ROS_WARNs the messages of `diagnostics` after the first *logged, and counts them.
   static void LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged);
 
@@ -135,9 +126,9 @@ class VinsmNode {
   std::thread processing_;
 
   // Back-end thread only (cleared by the release thread while no back end runs).
-  std::deque<FramePoints> points_;
   nav_msgs::Path path_;
   ros::Time last_path_publish_;
+  ros::Time cloud_stamp_;  ///< newest estimate whose landmarks are not published yet (zero: none)
 };
 
 }  // namespace vinsm::ros_node

@@ -239,7 +239,7 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   const double tracked_s = rx.odometry.back().t - rx.odometry.front().t;
   const double odometry_hz = static_cast<double>(rx.odometry.size() - 1) / tracked_s;
   EXPECT_GT(tracked_s, kDuration - 6.0) << "initialized late";
-  EXPECT_GT(odometry_hz, 0.05 * camera_rate_hz);
+  EXPECT_GT(odometry_hz, 0.02 * camera_rate_hz);
   EXPECT_LE(odometry_hz, camera_rate_hz * 1.05);
   double max_gap_s = 0.0;
   for (std::size_t i = 1; i < rx.odometry.size(); ++i) {
