@@ -11,10 +11,9 @@
 #include <nav_msgs/Odometry.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
-#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "vinsm/backend/factors/triangulation.h"
+#include "vinsm/backend/landmark.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/image_decode.h"
@@ -22,11 +21,6 @@
 namespace vinsm::ros_node {
 namespace {
 
-// IMU samples kept by the IMU callback for re-basing on an estimate (10 s at 200 Hz): estimates
-// lag the newest sample by the reorder delay plus a solve.
-constexpr std::size_t kRecentImuSamples = 2000;
-// Frames whose estimate has not come yet (they wait for IMU, or were dropped by the back end).
-constexpr std::size_t kKeptFramePoints = 64;
 // Time going back by more than this restarts the estimator (a bag played again, `rosbag play -l`).
 constexpr std::int64_t kRestartJumpNs = 1'000'000'000;
 
@@ -123,10 +117,10 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
       rig_(LoadRigConfig(params.rig_path)),
       config_(params.config_path.empty() ? EstimatorConfig{}
                                          : LoadEstimatorConfig(params.config_path)),
-      input_(rig_, params.input),
-      propagator_(GravityW(rig_.imu.gravity_magnitude)) {
-  ValidateAgainstRig(config_, static_cast<int>(rig_.modules.size()));
-  if (config_.sequential) cv::setNumThreads(1);
+      input_(rig_, params.input) {
+  run_options_.keep_rows = false;  // a node runs for hours: outputs are published, not kept
+  run_options_.on_estimate = [this](const backend::FrameEstimate& e) { OnEstimate(e); };
+  run_options_.after_frame = [this](const backend::Estimator&) { PublishLandmarks(); };
   odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("odometry", 100);
   imu_odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("imu_odometry", 1000);
   path_pub_ = pnh_.advertise<nav_msgs::Path>("path", 2);
@@ -140,7 +134,7 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
     module_pubs_.push_back(pubs);
   }
   path_.header.frame_id = params_.world_frame;
-  ResetPipeline();
+  StartPipeline();
 }
 
 VinsmNode::~VinsmNode() {
@@ -152,6 +146,7 @@ VinsmNode::~VinsmNode() {
   }
   input_cv_.notify_all();
   if (processing_.joinable()) processing_.join();
+  StopPipeline();
 }
 
 void VinsmNode::Start() {
@@ -216,35 +211,17 @@ void VinsmNode::OnImu(const sensor_msgs::ImuConstPtr& msg) {
   input_cv_.notify_one();
   if (restart) {
     ROS_WARN("vinsm_node: IMU time jumped back by more than 1 s: restarting the estimator");
-    recent_imu_.clear();
-    propagating_ = false;
   }
-  if (!recent_imu_.empty() && s.t_ns <= recent_imu_.back().t_ns) return;
-  recent_imu_.push_back(s);
-  if (recent_imu_.size() > kRecentImuSamples) recent_imu_.pop_front();
-  PublishImuRate(s);
-}
-
-void VinsmNode::PublishImuRate(const ImuSample& sample) {
-  backend::FrameEstimate estimate;
-  bool fresh = false;
+  // This callback is the pipeline's IMU-rate thread. Until the release thread has replaced a
+  // restarted pipeline, the old one ignores the samples (not after its newest).
+  std::shared_ptr<VioPipeline> pipeline;
   {
-    std::lock_guard<std::mutex> lock(estimate_mutex_);
-    if (slot_.generation != used_generation_) {
-      used_generation_ = slot_.generation;
-      propagating_ = false;
-    }
-    if (slot_.seq != used_seq_) {
-      used_seq_ = slot_.seq;
-      estimate = slot_.estimate;
-      fresh = true;
-    }
+    std::lock_guard<std::mutex> lock(pipeline_mutex_);
+    pipeline = pipeline_;
   }
-  // The estimate is older than this sample: replay the samples since (including this one).
-  if (fresh && propagator_.Rebase(estimate.state, estimate.t_ns, recent_imu_)) propagating_ = true;
-  if (!propagating_) return;
-  const ImuState& s = propagator_.Propagate(sample);  // no-op when the re-basing reached it
-  imu_odometry_pub_.publish(Odometry(s, sample.gyro - s.bg, ToRos(sample.t_ns), params_));
+  if (const ImuState* state = pipeline->PropagateImu(s)) {
+    imu_odometry_pub_.publish(Odometry(*state, s.gyro - state->bg, ToRos(s.t_ns), params_));
+  }
 }
 
 void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageConstPtr& msg) {
@@ -275,17 +252,53 @@ void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageCons
 
 // ---- processing thread --------------------------------------------------------------------------
 
-void VinsmNode::ResetPipeline() {
+void VinsmNode::StartPipeline() {
   guard_ = std::make_unique<InputGuard>(nullptr, rig_);
   guard_logged_ = 0;
-  frontend_ = std::make_unique<SequentialFrontend>(rig_, config_);
-  estimator_ = std::make_unique<backend::Estimator>(rig_, config_);
-  estimator_->SetOutputCallback([this](const backend::FrameEstimate& e) { OnEstimate(e); });
-  points_.clear();
   path_.poses.clear();
   last_path_publish_ = ros::Time();
-  std::lock_guard<std::mutex> lock(estimate_mutex_);
-  ++slot_.generation;
+  cloud_stamp_ = ros::Time();
+  auto pipeline = std::make_shared<VioPipeline>(rig_, config_, run_options_,
+                                                FrontendKind::kParallelImages, concurrency_);
+  pipeline->SetBackendFrameTap([this](const TrackedFrame& tf) {
+    if (module_pubs_[static_cast<std::size_t>(tf.measurement.module)].tracks.getNumSubscribers() >
+        0) {
+      PublishTracks(tf);
+    }
+  });
+  {
+    std::lock_guard<std::mutex> lock(pipeline_mutex_);
+    pipeline_ = pipeline;
+  }
+  backend_ = std::thread([pipeline] {
+    try {
+      pipeline->RunBackend();
+    } catch (const std::exception& e) {
+      ROS_FATAL_STREAM("vinsm_node: back end stopped: " << e.what());
+      ros::shutdown();
+    }
+  });
+}
+
+void VinsmNode::StopPipeline() {
+  if (!pipeline_) return;
+  pipeline_->CloseInput();
+  if (backend_.joinable()) backend_.join();
+  if (std::exception_ptr e = pipeline_->FrontendError()) {
+    try {
+      std::rethrow_exception(e);
+    } catch (const std::exception& what) {
+      ROS_ERROR_STREAM("vinsm_node: a front end stopped: " << what.what());
+    }
+  }
+  const std::vector<ModuleRealtimeStats> counts = pipeline_->RealtimeCounts();
+  for (std::size_t i = 0; i < counts.size(); ++i) {
+    ROS_INFO_STREAM("vinsm_node: module "
+                    << rig_.modules[i].id << ": " << counts[i].frames_to_backend
+                    << " frames to the back end, " << counts[i].dropped_overload_frontend
+                    << " dropped behind a busy front end, " << counts[i].dropped_overload_backend
+                    << " behind a busy back end");
+  }
 }
 
 void VinsmNode::ProcessLoop() {
@@ -298,8 +311,8 @@ void VinsmNode::ProcessLoop() {
       if (reset_requested_) {
         reset_requested_ = false;
         lock.unlock();
-        estimator_->Finish();
-        ResetPipeline();
+        StopPipeline();
+        StartPipeline();
         continue;
       }
       const bool idle = std::chrono::steady_clock::now() - last_imu_wall_ >
@@ -307,8 +320,15 @@ void VinsmNode::ProcessLoop() {
       input_.Release(idle, &batch_);
       LogNewWarnings(input_.diagnostics(), &diagnostics_logged_);
     }
+    // The release thread is the pipeline's feeder, as the player is in RunVioRealtime.
     for (Measurement& m : batch_) {
-      if (guard_->Admit(&m)) Process(m);
+      if (!guard_->Admit(&m)) continue;
+      if (const auto* imu = std::get_if<ImuSample>(&m)) {
+        pipeline_->SubmitImu(*imu);
+        continue;
+      }
+      auto& frame = std::get<CameraFrame>(m);
+      if (pipeline_->Select(&frame.module)) pipeline_->SubmitImage(std::move(frame));
     }
     LogNewWarnings(guard_->diagnostics(), &guard_logged_);
   }
@@ -321,54 +341,12 @@ void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logg
   }
 }
 
-void VinsmNode::Process(Measurement& m) {
-  if (const auto* imu = std::get_if<ImuSample>(&m)) {
-    estimator_->AddImu(*imu);
-    return;
-  }
-  ProcessFrame(std::get<CameraFrame>(m));
-}
-
-void VinsmNode::ProcessFrame(CameraFrame& frame) {
-  const TrackedFrame tf = frontend_->Process(frame);
-  KeepPoints(tf);
-  estimator_->AddFrame(tf.measurement, tf.decision);
-  const auto [oldest, newest] = estimator_->WindowSpan();
-  frontend_->coordinator().SetWindowSpan(oldest, newest);
-  if (module_pubs_[static_cast<std::size_t>(frame.module)].tracks.getNumSubscribers() > 0) {
-    PublishTracks(frame, tf);
-  }
-}
-
-// The features of a frame with metric depth (RGB-D depth, or stereo triangulation with the
-// current extrinsics), in its camera frame, until the frame's estimate places them in the world.
-void VinsmNode::KeepPoints(const TrackedFrame& tf) {
-  const FrameMeasurement& fm = tf.measurement;
-  if (fm.with_depth == 0 && fm.stereo_matched == 0) return;
-  FramePoints fp;
-  fp.module = fm.module;
-  fp.stamp_ns = fm.t_ns;
-  const ModuleCalib calib = estimator_->Calibration(fm.module);
-  std::optional<Pose3> T_left_right;
-  if (calib.T_imu_cam1) T_left_right = calib.T_imu_cam.Inverse() * *calib.T_imu_cam1;
-  for (const FeatureObservation& f : fm.features) {
-    if (f.depth > 0.0) {
-      fp.p_c.push_back(Eigen::Vector3d(f.xy.x(), f.xy.y(), 1.0) * f.depth);
-    } else if (f.has_right && T_left_right) {
-      if (auto p = backend::TriangulateStereo(*T_left_right, f.xy, f.xy_right, 0.1)) {
-        fp.p_c.push_back(*p);
-      }
-    }
-  }
-  points_.push_back(std::move(fp));
-  if (points_.size() > kKeptFramePoints) points_.pop_front();
-}
-
 // Tracks coloured by length, blue (new) to red (>= 20 frames), with the budget and decision in
 // the corner, as `vinsm track --viz` draws them.
-void VinsmNode::PublishTracks(const CameraFrame& frame, const TrackedFrame& tf) {
+void VinsmNode::PublishTracks(const TrackedFrame& tf) {
+  const FrameMeasurement& frame = tf.measurement;
   cv::Mat vis;
-  cv::cvtColor(frame.image, vis, cv::COLOR_GRAY2BGR);
+  cv::cvtColor(tf.image, vis, cv::COLOR_GRAY2BGR);
   for (const FeatureObservation& f : tf.measurement.features) {
     const double a = std::min(1.0, (f.track_length - 1) / 19.0);
     const cv::Scalar colour(255 * (1.0 - a), 0, 255 * a);
@@ -396,11 +374,6 @@ void VinsmNode::PublishTracks(const CameraFrame& frame, const TrackedFrame& tf) 
 }
 
 void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
-  {
-    std::lock_guard<std::mutex> lock(estimate_mutex_);
-    ++slot_.seq;
-    slot_.estimate = e;
-  }
   const ros::Time stamp = ToRos(e.t_ns);
   const Pose3 T_w_b(e.state.q, e.state.p);
   // Angular velocity is not part of the window state: the IMU-rate topic carries it.
@@ -419,7 +392,7 @@ void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
   }
 
   const ModuleCalib& rig_module = rig_.modules[static_cast<std::size_t>(e.module)];
-  const ModuleCalib calib = estimator_->Calibration(e.module);
+  const ModuleCalib calib = pipeline_->Calibration(e.module);
   std::vector<geometry_msgs::TransformStamped> transforms;
   transforms.push_back(Transform(T_w_b, stamp, params_.world_frame, params_.body_frame));
   transforms.push_back(
@@ -440,31 +413,31 @@ void VinsmNode::OnEstimate(const backend::FrameEstimate& e) {
   SetPose(calib.T_imu_cam, &extrinsic.pose);
   pubs.extrinsic.publish(extrinsic);
 
-  const auto it = std::find_if(points_.begin(), points_.end(), [&](const FramePoints& fp) {
-    return fp.module == e.module && fp.stamp_ns == e.stamp_ns;
-  });
-  if (it == points_.end()) return;
-  if (cloud_pub_.getNumSubscribers() > 0) {
-    const Pose3 T_w_c = T_w_b * calib.T_imu_cam;
-    sensor_msgs::PointCloud2 cloud;
-    cloud.header.stamp = stamp;
-    cloud.header.frame_id = params_.world_frame;
-    sensor_msgs::PointCloud2Modifier modifier(cloud);
-    modifier.setPointCloud2FieldsByString(1, "xyz");
-    modifier.resize(it->p_c.size());
-    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
-    for (const Eigen::Vector3d& p_c : it->p_c) {
-      const Eigen::Vector3d p_w = T_w_c * p_c;
-      *x = static_cast<float>(p_w.x());
-      *y = static_cast<float>(p_w.y());
-      *z = static_cast<float>(p_w.z());
-      ++x;
-      ++y;
-      ++z;
-    }
-    cloud_pub_.publish(cloud);
+  cloud_stamp_ = stamp;
+}
+
+// The window's landmarks as the estimator holds them after the frame (world frame), once per
+// new estimate: after_frame runs once the estimator is done with the frame.
+void VinsmNode::PublishLandmarks() {
+  if (cloud_stamp_.isZero() || cloud_pub_.getNumSubscribers() == 0) return;
+  const std::vector<backend::Landmark> landmarks = pipeline_->Landmarks();
+  sensor_msgs::PointCloud2 cloud;
+  cloud.header.stamp = cloud_stamp_;
+  cloud_stamp_ = ros::Time();
+  cloud.header.frame_id = params_.world_frame;
+  sensor_msgs::PointCloud2Modifier modifier(cloud);
+  modifier.setPointCloud2FieldsByString(1, "xyz");
+  modifier.resize(landmarks.size());
+  sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+  for (const backend::Landmark& l : landmarks) {
+    *x = static_cast<float>(l.p_w.x());
+    *y = static_cast<float>(l.p_w.y());
+    *z = static_cast<float>(l.p_w.z());
+    ++x;
+    ++y;
+    ++z;
   }
-  points_.erase(points_.begin(), it + 1);
+  cloud_pub_.publish(cloud);
 }
 
 }  // namespace vinsm::ros_node
