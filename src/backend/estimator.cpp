@@ -24,6 +24,7 @@
 #include "vinsm/backend/factors/triangulation.h"
 #include "vinsm/backend/initialization.h"
 #include "vinsm/backend/sfm_initialization.h"
+#include "vinsm/backend/structured_solver.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/imu/imu_factor.h"
@@ -251,6 +252,13 @@ ModuleCalib Estimator::Calibration(int module) const {
   if (mod.stereo) calib.T_imu_cam1 = ReadPose(mod.ext1);
   calib.t_d = mod.td[0];
   return calib;
+}
+
+MarginalizationOptions Estimator::PriorOptions() const {
+  MarginalizationOptions options;
+  // Only the Ceres path evaluates the prior as a residual (MarginalizationFactor).
+  options.square_root = config_.backend.solver != "structured";
+  return options;
 }
 
 int Estimator::FrameIndex(const Frame* frame) const {
@@ -548,7 +556,8 @@ void Estimator::Solve() {
     FeatureFactors(feature, *modules_[feature.module], &pose_manifold_,
                    config_.backend.depth_gate_m, &specs);
   }
-  if (prior_) {
+  const bool structured = config_.backend.solver == "structured";
+  if (prior_ && !structured) {
     specs.push_back(
         {std::make_unique<MarginalizationFactor>(prior_), nullptr, prior_->KeptAddresses(), {}});
   }
@@ -587,23 +596,55 @@ void Estimator::Solve() {
     offset += static_cast<std::size_t>(slot.size);
   }
 
+  // Both solvers take the same blocks, factors, constant blocks and bounds: Ceres (the
+  // reference) or the structured solver, which eliminates the inverse depths per landmark and
+  // takes the prior in information form.
   ceres::Problem::Options problem_options;
   problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
+  std::optional<ceres::Problem> ceres_problem;
   ceres::Solver::Options options;
-  options.linear_solver_ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  if (structured) {
+    if (!structured_problem_) structured_problem_ = std::make_unique<StructuredProblem>();
+    structured_problem_->Clear();
+  } else {
+    ceres_problem.emplace(problem_options);
+    options.linear_solver_ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  }
   for (std::size_t k = 0; k < slots.size(); ++k) {
     double* block = in_arena.at(slots[k].state);
-    problem.AddParameterBlock(block, slots[k].size, slots[k].pose ? &pose_manifold_ : nullptr);
-    options.linear_solver_ordering->AddElementToGroup(block, k >= first_depth ? 0 : 1);
+    const bool landmark = k >= first_depth;
+    if (structured) {
+      structured_problem_->AddParameterBlock(block, slots[k].size,
+                                             slots[k].pose ? &pose_manifold_ : nullptr, landmark);
+    } else {
+      ceres_problem->AddParameterBlock(block, slots[k].size,
+                                       slots[k].pose ? &pose_manifold_ : nullptr);
+      options.linear_solver_ordering->AddElementToGroup(block, landmark ? 0 : 1);
+    }
   }
   for (FactorSpec& spec : specs) {
     for (double*& block : spec.blocks) block = in_arena.at(block);
-    problem.AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
-                             spec.blocks);
+    if (structured) {
+      structured_problem_->AddResidualBlock(spec.cost.get(), spec.loss, spec.blocks);
+    } else {
+      ceres_problem->AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
+                                      spec.blocks);
+    }
   }
+  if (prior_ && structured) {
+    std::vector<double*> prior_blocks = prior_->KeptAddresses();
+    for (double*& block : prior_blocks) block = in_arena.at(block);
+    structured_problem_->AddPrior(prior_.get(), prior_blocks);
+  }
+  const auto set_constant = [&](double* block) {
+    if (structured) {
+      structured_problem_->SetParameterBlockConstant(block);
+    } else {
+      ceres_problem->SetParameterBlockConstant(block);
+    }
+  };
   const double second_axis_rate =
       config_.backend.estimate_extrinsic ? SecondAxisRotationRateDegS() : 0.0;
   for (std::size_t i = 0; i < modules_.size(); ++i) {
@@ -614,43 +655,55 @@ void Estimator::Solve() {
     const bool td_free = config_.backend.estimate_td && TimeOffsetExcited(module);
     for (const double* ext : {mod.ext0, mod.ext1}) {
       const auto it = in_arena.find(ext);
-      if (it != in_arena.end() && problem.HasParameterBlock(it->second)) {
-        if (ext_free) {
-          ++stats_.modules[i].solves_extrinsic_free;
-        } else {
-          problem.SetParameterBlockConstant(it->second);
-        }
+      if (it == in_arena.end()) continue;
+      if (ext_free) {
+        ++stats_.modules[i].solves_extrinsic_free;
+      } else {
+        set_constant(it->second);
       }
     }
     double* td = in_arena.at(mod.td);
-    if (problem.HasParameterBlock(td)) {
-      if (td_free) {
-        ++stats_.modules[i].solves_td_free;
-        const double bound = config_.backend.td_max_offset_s;
-        problem.SetParameterLowerBound(td, 0, mod.calib.t_d - bound);
-        problem.SetParameterUpperBound(td, 0, mod.calib.t_d + bound);
+    if (td_free) {
+      ++stats_.modules[i].solves_td_free;
+      const double bound = config_.backend.td_max_offset_s;
+      if (structured) {
+        structured_problem_->SetParameterBounds(td, 0, mod.calib.t_d - bound,
+                                                mod.calib.t_d + bound);
       } else {
-        problem.SetParameterBlockConstant(td);
+        ceres_problem->SetParameterLowerBound(td, 0, mod.calib.t_d - bound);
+        ceres_problem->SetParameterUpperBound(td, 0, mod.calib.t_d + bound);
       }
+    } else {
+      set_constant(td);
     }
   }
 
-  options.linear_solver_type = ceres::DENSE_SCHUR;
-  options.trust_region_strategy_type = ceres::DOGLEG;
-  options.max_num_iterations = config_.backend.max_solver_iterations;
-  // A wall-clock budget makes the result depend on machine load: the deterministic
-  // (sequential) mode bounds the solve by iterations only.
-  if (!config_.sequential) options.max_solver_time_in_seconds = config_.backend.max_solver_time_s;
-  options.num_threads = config_.backend.num_threads;
-  options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
   const Pose3 oldest_before = ReadPose(window_.front()->pose);
-  ceres::Solve(options, &problem, &summary);
-  last_solve_failed_ = !summary.IsSolutionUsable();
-  stats_.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
-  // Ceres records the initial evaluation as iteration 0; the others are the steps.
-  stats_.solver_iterations.push_back(
-      summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
+  if (structured) {
+    StructuredSolverOptions structured_options;
+    structured_options.max_iterations = config_.backend.max_solver_iterations;
+    if (!config_.sequential) structured_options.max_time_s = config_.backend.max_solver_time_s;
+    const StructuredSolverSummary summary = structured_problem_->Solve(structured_options);
+    last_solve_failed_ = !summary.usable;
+    stats_.ceres_ms.push_back(summary.total_time_s * 1e3);
+    stats_.solver_iterations.push_back(summary.iterations);
+  } else {
+    options.linear_solver_type = ceres::DENSE_SCHUR;
+    options.trust_region_strategy_type = ceres::DOGLEG;
+    options.max_num_iterations = config_.backend.max_solver_iterations;
+    // A wall-clock budget makes the result depend on machine load: the deterministic
+    // (sequential) mode bounds the solve by iterations only.
+    if (!config_.sequential) options.max_solver_time_in_seconds = config_.backend.max_solver_time_s;
+    options.num_threads = config_.backend.num_threads;
+    options.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &*ceres_problem, &summary);
+    last_solve_failed_ = !summary.IsSolutionUsable();
+    stats_.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
+    // Ceres records the initial evaluation as iteration 0; the others are the steps.
+    stats_.solver_iterations.push_back(
+        summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
+  }
   for (const Slot& slot : slots) {
     const double* solved = in_arena.at(slot.state);
     std::copy(solved, solved + slot.size, slot.state);
@@ -994,7 +1047,8 @@ void Estimator::MarginalizeOldest() {
   Frame* next = window_[1].get();
   std::vector<FactorSpec> specs;
   std::vector<const double*> marginalize = {oldest->pose, oldest->speed_bias};
-  if (prior_) {
+  const MarginalizationOptions options = PriorOptions();
+  if (prior_ && options.square_root) {
     specs.push_back({std::make_unique<MarginalizationFactor>(prior_), nullptr, {}, {}});
   }
   if (oldest->to_next->SumDt() <= kMaxImuIntervalS) {
@@ -1016,6 +1070,9 @@ void Estimator::MarginalizeOldest() {
     if (specs.size() > before) marginalize.push_back(feature.rho);
   }
   std::vector<MarginalizationResidual> residuals;
+  if (prior_ && !options.square_root) {
+    residuals.push_back(MarginalizationFactor::InformationResidual(*prior_));
+  }
   for (FactorSpec& s : specs) {
     if (auto* prior_factor = dynamic_cast<MarginalizationFactor*>(s.cost.get())) {
       residuals.push_back(prior_factor->AsResidual());
@@ -1024,7 +1081,7 @@ void Estimator::MarginalizeOldest() {
     }
   }
   try {
-    prior_ = MarginalizationPrior::Build(residuals, marginalize);
+    prior_ = MarginalizationPrior::Build(residuals, marginalize, options);
   } catch (const Error& e) {
     spdlog::warn("marginalization failed ({}); continuing without a prior", e.what());
     prior_.reset();
@@ -1044,11 +1101,15 @@ void Estimator::DropFrame(Frame* frame) {
     if (!marginalize.empty()) {
       // The frame is already part of the prior: Schur-complement it out of the prior rather
       // than deleting information the prior holds about its neighbours.
-      const MarginalizationFactor factor(prior_);
+      const MarginalizationOptions options = PriorOptions();
+      std::optional<MarginalizationFactor> factor;
+      if (options.square_root) factor.emplace(prior_);
+      const MarginalizationResidual input =
+          factor ? factor->AsResidual() : MarginalizationFactor::InformationResidual(*prior_);
       const bool everything = marginalize.size() == prior_->kept_blocks().size();
       try {
         prior_ =
-            everything ? nullptr : MarginalizationPrior::Build({factor.AsResidual()}, marginalize);
+            everything ? nullptr : MarginalizationPrior::Build({input}, marginalize, options);
       } catch (const Error& e) {
         spdlog::warn("marginalizing a dropped frame out of the prior failed ({})", e.what());
         prior_.reset();
@@ -1312,7 +1373,7 @@ void Estimator::ApplyInitialization(const std::vector<Frame*>& frames,
   const BiasPriorFactor bias_prior(Eigen::Vector3d::Zero(), bg, opt.init_accel_bias_sigma,
                                    opt.init_gyro_bias_sigma);
   prior_ = MarginalizationPrior::Build(
-      {{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}}, {});
+      {{&bias_prior, nullptr, {window_.front()->speed_bias}, {nullptr}}}, {}, PriorOptions());
   initialized_ = true;
 }
 

@@ -31,6 +31,13 @@ std::string ResidualName(std::size_t index) {
   return "marginalization residual " + std::to_string(index);
 }
 
+std::vector<int32_t> ParameterBlockSizes(const MarginalizationResidual& res) {
+  if (res.cost) return res.cost->parameter_block_sizes();
+  std::vector<int32_t> sizes;
+  for (const auto& b : res.prior->kept_blocks()) sizes.push_back(b.ambient_size);
+  return sizes;
+}
+
 // Triggs et al. 2000, sec. 4.3 (the correction Ceres applies): the scaled residual and Jacobian
 // whose Gauss-Newton model matches the robust cost rho(|r|^2) / 2 to second order, with the
 // rho'' term dropped where it would make the model non-convex.
@@ -72,8 +79,8 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   std::unordered_map<const double*, int> index;
   for (std::size_t ri = 0; ri < residuals.size(); ++ri) {
     const MarginalizationResidual& res = residuals[ri];
-    if (!res.cost) throw Error(ResidualName(ri) + ": no cost function");
-    const std::vector<int32_t>& sizes = res.cost->parameter_block_sizes();
+    if (!res.cost && !res.prior) throw Error(ResidualName(ri) + ": no cost function");
+    const std::vector<int32_t> sizes = ParameterBlockSizes(res);
     if (res.blocks.size() != sizes.size() || res.manifolds.size() != sizes.size()) {
       throw Error(ResidualName(ri) + ": expected " + std::to_string(sizes.size()) +
                   " parameter blocks and manifolds, got " + std::to_string(res.blocks.size()) +
@@ -146,8 +153,33 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   std::vector<Eigen::MatrixXd> tangent;
   std::vector<double*> jacobian_ptrs;
   std::vector<int> ids;
+  Eigen::VectorXd dx;
+  std::vector<Eigen::Matrix3d> rot;
   for (std::size_t ri = 0; ri < residuals.size(); ++ri) {
     const MarginalizationResidual& res = residuals[ri];
+    if (res.prior) {
+      // An information-form prior: J = J_p M, r = r0 + J_p dx, so J^T J = M^T S M and
+      // J^T r = M^T (g + S dx), with M = diag(I, R_k) per kept block.
+      const MarginalizationPrior& p = *res.prior;
+      p.Linearize(res.blocks.data(), &dx, &rot);
+      const Eigen::VectorXd y = p.gradient() + p.information() * dx;
+      const auto& kb = p.kept_blocks();
+      for (std::size_t a = 0; a < kb.size(); ++a) {
+        const BlockInfo& ba = blocks[index.at(res.blocks[a])];
+        Eigen::VectorXd ya = y.segment(kb[a].tangent_offset, kb[a].tangent_size);
+        if (kb[a].is_pose) ya.tail<3>() = rot[a].transpose() * ya.tail<3>();
+        g.segment(ba.offset, ba.tangent_size) += ya;
+        for (std::size_t c = 0; c < kb.size(); ++c) {
+          const BlockInfo& bc = blocks[index.at(res.blocks[c])];
+          Eigen::MatrixXd Sac = p.information().block(kb[a].tangent_offset, kb[c].tangent_offset,
+                                                      kb[a].tangent_size, kb[c].tangent_size);
+          if (kb[a].is_pose) Sac.bottomRows<3>() = rot[a].transpose() * Sac.bottomRows<3>();
+          if (kb[c].is_pose) Sac.rightCols<3>() = Sac.rightCols<3>() * rot[c];
+          H.block(ba.offset, bc.offset, ba.tangent_size, bc.tangent_size) += Sac;
+        }
+      }
+      continue;
+    }
     const int rows = res.cost->num_residuals();
     const std::size_t nb = res.blocks.size();
     ambient.resize(nb);
@@ -204,6 +236,14 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
     g_k.noalias() -= K * g.head(n_m);
   }
   S = 0.5 * (S + S.transpose());
+  prior->S_ = S;
+  prior->g_ = g_k;
+  if (!options.square_root) {
+    // c = g^T S^+ g / 2 (= r0^T r0 / 2 of the square-root form), from a pivoted LDL^T whose
+    // solve leaves the directions of zero pivots out.
+    prior->cost0_ = 0.5 * g_k.dot(S.ldlt().solve(g_k));
+    return prior;
+  }
 
   // S = V diag(s) V^T -> J_p = diag(sqrt s) V^T, r0 = diag(1/sqrt s) V^T g over s > threshold.
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig_s(S);
@@ -223,7 +263,26 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
     prior->J_.row(static_cast<Eigen::Index>(row)) = sqrt_s * v.transpose();
     prior->r0_[static_cast<Eigen::Index>(row)] = v.dot(g_k) / sqrt_s;
   }
+  prior->cost0_ = 0.5 * prior->r0_.squaredNorm();
   return prior;
+}
+
+void MarginalizationPrior::Linearize(double const* const* parameters, Eigen::VectorXd* dx,
+                                     std::vector<Eigen::Matrix3d>* rotation_derivatives) const {
+  dx->resize(tangent_size());
+  rotation_derivatives->resize(kept_.size());
+  for (std::size_t k = 0; k < kept_.size(); ++k) {
+    const KeptBlock& b = kept_[k];
+    const double* x = parameters[k];
+    if (b.is_pose) {
+      b.manifold->Minus(x, b.x0.data(), dx->data() + b.tangent_offset);
+      (*rotation_derivatives)[k] = PoseMinusRotationDerivative(x, b.x0.data());
+    } else {
+      dx->segment(b.tangent_offset, b.tangent_size) =
+          Eigen::Map<const Eigen::VectorXd>(x, b.ambient_size) - b.x0;
+      (*rotation_derivatives)[k].setIdentity();
+    }
+  }
 }
 
 std::vector<double*> MarginalizationPrior::KeptAddresses() const {
@@ -265,6 +324,9 @@ void MarginalizationPrior::Evaluate(double const* const* parameters, double* res
 
 MarginalizationFactor::MarginalizationFactor(std::shared_ptr<const MarginalizationPrior> prior)
     : prior_(std::move(prior)) {
+  if (!prior_->has_square_root()) {
+    throw Error("MarginalizationFactor: the prior was built without its square-root form");
+  }
   set_num_residuals(prior_->num_residuals());
   for (const MarginalizationPrior::KeptBlock& b : prior_->kept_blocks()) {
     mutable_parameter_block_sizes()->push_back(b.ambient_size);
@@ -282,6 +344,17 @@ MarginalizationResidual MarginalizationFactor::AsResidual(std::vector<double*> b
   res.cost = this;
   res.blocks = blocks.empty() ? prior_->KeptAddresses() : std::move(blocks);
   for (const MarginalizationPrior::KeptBlock& b : prior_->kept_blocks()) {
+    res.manifolds.push_back(b.manifold);
+  }
+  return res;
+}
+
+MarginalizationResidual MarginalizationFactor::InformationResidual(
+    const MarginalizationPrior& prior, std::vector<double*> blocks) {
+  MarginalizationResidual res;
+  res.prior = &prior;
+  res.blocks = blocks.empty() ? prior.KeptAddresses() : std::move(blocks);
+  for (const MarginalizationPrior::KeptBlock& b : prior.kept_blocks()) {
     res.manifolds.push_back(b.manifold);
   }
   return res;

@@ -23,7 +23,7 @@ namespace {
 template <class S>
 struct Field {
   const char* key;
-  std::variant<double S::*, int S::*, bool S::*> member;
+  std::variant<double S::*, int S::*, bool S::*, std::string S::*> member;
   const char* unit;
 };
 
@@ -70,6 +70,7 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"keyframe_parallax_deg", &B::keyframe_parallax_deg, "deg"},
       {"keyframe_min_tracked", &B::keyframe_min_tracked, ""},
       {"min_observations", &B::min_observations, ""},
+      {"solver", &B::solver, ""},
       {"max_solver_iterations", &B::max_solver_iterations, ""},
       {"max_solver_time_s", &B::max_solver_time_s, "s"},
       {"num_threads", &B::num_threads, ""},
@@ -113,6 +114,7 @@ void ReadSection(const YamlMap& top, const char* name, const std::vector<Field<S
 std::string ValueText(double v) { return FormatDouble(v); }
 std::string ValueText(int v) { return std::to_string(v); }
 std::string ValueText(bool v) { return v ? "true" : "false"; }
+std::string ValueText(const std::string& v) { return v; }
 
 template <class S>
 void WriteSection(const char* name, const std::vector<Field<S>>& fields, const S& s,
@@ -230,6 +232,9 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.Positive("backend.keyframe_parallax_deg", b.keyframe_parallax_deg);
   check.AtLeast("backend.keyframe_min_tracked", b.keyframe_min_tracked, 0);
   check.AtLeast("backend.min_observations", b.min_observations, 2);
+  if (b.solver != "ceres" && b.solver != "structured") {
+    check.Fail("backend.solver", "expected 'ceres' or 'structured', got '" + b.solver + "'");
+  }
   check.AtLeast("backend.max_solver_iterations", b.max_solver_iterations, 1);
   check.Positive("backend.max_solver_time_s", b.max_solver_time_s);
   check.AtLeast("backend.num_threads", b.num_threads, 1);

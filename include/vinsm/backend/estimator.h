@@ -23,6 +23,8 @@
 
 namespace vinsm::backend {
 
+class StructuredProblem;
+
 /// The estimate of one window state right after the solve that followed its frame (causal).
 struct FrameEstimate {
   int module = -1;
@@ -188,6 +190,7 @@ class Estimator {
   void UpdateLinearization();
   Pose3 CameraPose(const Frame& frame, int module) const;
   int FrameIndex(const Frame* frame) const;
+  MarginalizationOptions PriorOptions() const;
 
   RigConfig rig_;
   EstimatorConfig config_;
@@ -222,6 +225,8 @@ class Estimator {
   int last_active_features_ = 0;
   EstimatorStats stats_;
   OutputCallback output_;
+  /// backend.solver "structured": kept between solves so its buffers are reused.
+  std::unique_ptr<StructuredProblem> structured_problem_;
 };
 
 }  // namespace vinsm::backend

@@ -45,6 +45,10 @@ struct BackendOptions {
   double keyframe_parallax_deg = 1.25;  ///< mean parallax angle that makes a keyframe
   int keyframe_min_tracked = 20;        ///< fewer tracked features also make a keyframe
   int min_observations = 2;             ///< before a feature enters the optimization
+  /// Window solver: "ceres" (ceres::Solve, DENSE_SCHUR + dogleg; the reference) or
+  /// "structured" (backend::StructuredProblem: Levenberg-Marquardt on the reduced camera
+  /// system with the inverse depths eliminated per landmark; docs/BACKEND.md, "Solver").
+  std::string solver = "ceres";
   int max_solver_iterations = 8;
   double max_solver_time_s = 0.04;       ///< wall-clock budget; not applied when sequential
   int num_threads = 1;                   ///< Ceres threads; 1 in deterministic mode
