@@ -22,6 +22,36 @@ using ConstVecMap = Eigen::Map<const Eigen::VectorXd>;
 
 double Clamp(double v, double lo, double hi) { return std::min(std::max(v, lo), hi); }
 
+// Fixed-size kernels for the shapes of a visual-inertial window (rows 1, 2 or 15; pose blocks
+// 7 -> 6): Eigen's dynamic-size products spend more on dispatch than on arithmetic there.
+template <int R>
+void PoseTangentJacobian(const double* ambient, const double* plus, double* tangent) {
+  Eigen::Map<Eigen::Matrix<double, R, 6, Eigen::RowMajor>>(tangent).noalias() =
+      Eigen::Map<const Eigen::Matrix<double, R, 7, Eigen::RowMajor>>(ambient) *
+      Eigen::Map<const Eigen::Matrix<double, 7, 6, Eigen::RowMajor>>(plus);
+}
+
+// out (rows_a x cols_c block) += A^T C for row-major A (R x ca) and C (R x cc).
+template <int R, class Out>
+void AddAtB(const double* A, int ca, const double* C, int cc, Out&& out) {
+  using Rows = Eigen::Matrix<double, R, Eigen::Dynamic, Eigen::RowMajor>;
+  out.noalias() += Eigen::Map<const Rows>(A, R, ca).transpose() * Eigen::Map<const Rows>(C, R, cc);
+}
+
+template <class Out>
+void AddAtBRows(int rows, const double* A, int ca, const double* C, int cc, Out&& out) {
+  switch (rows) {
+    case 1:
+      AddAtB<1>(A, ca, C, cc, out);
+      break;
+    case 2:
+      AddAtB<2>(A, ca, C, cc, out);
+      break;
+    default:
+      out.noalias() += ConstRowMap(A, rows, ca).transpose() * ConstRowMap(C, rows, cc);
+  }
+}
+
 }  // namespace
 
 void StructuredProblem::Clear() {
@@ -282,8 +312,15 @@ bool StructuredProblem::Evaluate(bool candidate, bool linearize, double* cost) {
       if (b.constant) continue;
       RowMap Jt(J, res.rows, b.tangent);
       const ConstRowMap Ja(jac_ptrs_[k], res.rows, b.size);
-      if (b.manifold) {
-        Jt.noalias() = Ja * ConstRowMap(plus_jacobian_.data() + b.plus_offset, b.size, b.tangent);
+      const double* plus = plus_jacobian_.data() + b.plus_offset;
+      if (b.manifold && b.size == 7 && b.tangent == 6 && res.rows == 2) {
+        PoseTangentJacobian<2>(jac_ptrs_[k], plus, J);
+      } else if (b.manifold && b.size == 7 && b.tangent == 6 && res.rows == 1) {
+        PoseTangentJacobian<1>(jac_ptrs_[k], plus, J);
+      } else if (b.manifold && b.size == 7 && b.tangent == 6 && res.rows == 15) {
+        PoseTangentJacobian<15>(jac_ptrs_[k], plus, J);
+      } else if (b.manifold) {
+        Jt.noalias() = Ja * ConstRowMap(plus, b.size, b.tangent);
       } else {
         Jt = Ja;
       }
@@ -337,7 +374,7 @@ void StructuredProblem::BuildNormalEquations() {
         J += res.rows * blk.tangent;
       }
       const ConstRowMap JL(Jl, res.rows, l.tangent);
-      h.noalias() += JL.transpose() * JL;
+      AddAtBRows(res.rows, Jl, l.tangent, Jl, l.tangent, h);
       b.noalias() += JL.transpose() * r;
       J = jac_.data() + res.jac_offset;
       for (int k = 0; k < res.count; ++k) {
@@ -345,8 +382,8 @@ void StructuredProblem::BuildNormalEquations() {
         const Block& blk = blocks_[id];
         if (blk.constant) continue;
         if (!blk.landmark) {
-          W.middleCols(link_col[id], blk.tangent).noalias() +=
-              JL.transpose() * ConstRowMap(J, res.rows, blk.tangent);
+          AddAtBRows(res.rows, Jl, l.tangent, J, blk.tangent,
+                     W.middleCols(link_col[id], blk.tangent));
         }
         J += res.rows * blk.tangent;
       }
@@ -369,8 +406,8 @@ void StructuredProblem::BuildNormalEquations() {
           const Block& bc = blocks_[residual_blocks_[res.first + c]];
           if (bc.constant) continue;
           if (!bc.landmark && bc.offset >= ba.offset) {
-            H.block(ba.offset, bc.offset, ba.tangent, bc.tangent).noalias() +=
-                A.transpose() * ConstRowMap(Jc, res.rows, bc.tangent);
+            AddAtBRows(res.rows, Ja, ba.tangent, Jc, bc.tangent,
+                       H.block(ba.offset, bc.offset, ba.tangent, bc.tangent));
           }
           Jc += res.rows * bc.tangent;
         }
@@ -453,8 +490,15 @@ bool StructuredProblem::SolveDamped(double radius, const StructuredSolverOptions
         const Link& lj = links_[l.first_link + j];
         const Block& bj = blocks_[lj.block];
         if (bj.offset < bi.offset) continue;
-        S.block(bi.offset, bj.offset, bi.tangent, bj.tangent).noalias() -=
-            Wi.transpose() * M.middleCols(lj.col, bj.tangent);
+        if (l.tangent == 1 && bi.tangent == 6 && bj.tangent == 6) {
+          using Row6 = Eigen::Matrix<double, 1, 6>;
+          S.block<6, 6>(bi.offset, bj.offset).noalias() -=
+              Eigen::Map<const Row6>(w_.data() + l.w_offset + li.col).transpose() *
+              Eigen::Map<const Row6>(m_.data() + l.w_offset + lj.col);
+        } else {
+          S.block(bi.offset, bj.offset, bi.tangent, bj.tangent).noalias() -=
+              Wi.transpose() * M.middleCols(lj.col, bj.tangent);
+        }
       }
     }
   }
