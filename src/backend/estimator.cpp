@@ -256,8 +256,10 @@ ModuleCalib Estimator::Calibration(int module) const {
 
 MarginalizationOptions Estimator::PriorOptions() const {
   MarginalizationOptions options;
-  // Only the Ceres path evaluates the prior as a residual (MarginalizationFactor).
+  // Only the Ceres path evaluates the prior as a residual (MarginalizationFactor); the
+  // structured path keeps it in information form and builds it exploiting the landmarks.
   options.square_root = config_.backend.solver != "structured";
+  options.eliminate_scalar_blocks = !options.square_root;
   return options;
 }
 
@@ -1108,8 +1110,7 @@ void Estimator::DropFrame(Frame* frame) {
           factor ? factor->AsResidual() : MarginalizationFactor::InformationResidual(*prior_);
       const bool everything = marginalize.size() == prior_->kept_blocks().size();
       try {
-        prior_ =
-            everything ? nullptr : MarginalizationPrior::Build({input}, marginalize, options);
+        prior_ = everything ? nullptr : MarginalizationPrior::Build({input}, marginalize, options);
       } catch (const Error& e) {
         spdlog::warn("marginalizing a dropped frame out of the prior failed ({})", e.what());
         prior_.reset();

@@ -221,19 +221,52 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   }
 
   // Schur complement with a pseudo-inverse of H_mm.
+  std::vector<int> rest;  // marginalized tangent indices left for the pseudo-inverse
+  for (int i = 0; i < n_m; ++i) rest.push_back(i);
+  if (options.eliminate_scalar_blocks && n_m > 0) {
+    // A 1-dof marginalized block coupled to no other marginalized block (an inverse depth)
+    // is eliminated on its own: a rank-1 update over the indices it touches.
+    std::vector<char> scalar(static_cast<std::size_t>(n_m), 0);
+    for (const BlockInfo& b : blocks) {
+      if (!b.marginalize || b.tangent_size != 1) continue;
+      const int i = b.offset;
+      bool alone = H(i, i) > options.eigenvalue_threshold;
+      for (int j = 0; j < n_m && alone; ++j) alone = j == i || H(i, j) == 0.0;
+      scalar[i] = alone;
+    }
+    rest.clear();
+    std::vector<int> nz;
+    for (int i = 0; i < n_m; ++i) {
+      if (!scalar[i]) {
+        rest.push_back(i);
+        continue;
+      }
+      nz.clear();
+      for (int j = 0; j < n; ++j) {
+        if (j != i && H(i, j) != 0.0) nz.push_back(j);
+      }
+      const double inv = 1.0 / H(i, i);
+      for (const int a : nz) {
+        const double f = H(a, i) * inv;
+        g[a] -= f * g[i];
+        for (const int c : nz) H(a, c) -= f * H(i, c);
+      }
+    }
+  }
   Eigen::MatrixXd S = H.bottomRightCorner(n_k, n_k);
   Eigen::VectorXd g_k = g.tail(n_k);
-  if (n_m > 0) {
-    const Eigen::MatrixXd H_mm =
-        0.5 * (H.topLeftCorner(n_m, n_m) + H.topLeftCorner(n_m, n_m).transpose());
+  if (!rest.empty()) {
+    std::vector<int> kept(static_cast<std::size_t>(n_k));
+    for (int i = 0; i < n_k; ++i) kept[i] = n_m + i;
+    const Eigen::MatrixXd H_mm = 0.5 * (H(rest, rest) + H(rest, rest).transpose());
     const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig_m(H_mm);
     const Eigen::VectorXd inv_values = (eig_m.eigenvalues().array() > options.eigenvalue_threshold)
                                            .select(eig_m.eigenvalues().array().inverse(), 0.0);
     // H_km H_mm^+ = (H_km V) diag(1/lambda) V^T.
-    const Eigen::MatrixXd H_km_V = H.bottomLeftCorner(n_k, n_m) * eig_m.eigenvectors();
+    const Eigen::MatrixXd H_km_V = H(kept, rest) * eig_m.eigenvectors();
     const Eigen::MatrixXd K = H_km_V * inv_values.asDiagonal() * eig_m.eigenvectors().transpose();
-    S.noalias() -= K * H.topRightCorner(n_m, n_k);
-    g_k.noalias() -= K * g.head(n_m);
+    S.noalias() -= K * H(rest, kept);
+    g_k.noalias() -= K * g(rest);
   }
   S = 0.5 * (S + S.transpose());
   prior->S_ = S;

@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
 
+#include "vinsm/backend/marginalization.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/geometry.h"
 #include "vinsm/imu/pose_manifold.h"
@@ -342,6 +343,101 @@ TEST(StructuredSolver, ReusedProblemIsBitIdenticalToAFreshOne) {
   EXPECT_EQ(sa.final_cost, sb.final_cost);
   EXPECT_EQ(a->poses, b->poses);
   EXPECT_EQ(a->rho, b->rho);
+}
+
+// Marginalizes pose 0 and the landmarks anchored there out of a scene, as the estimator does.
+std::shared_ptr<const MarginalizationPrior> MarginalizeFirstPose(Scene* s,
+                                                                 const MarginalizationOptions& o) {
+  static const PoseManifold manifold;
+  static const ceres::HuberLoss loss(1.0);
+  std::vector<MarginalizationResidual> residuals;
+  std::vector<const double*> marginalize = {s->poses[0].data()};
+  for (std::size_t k = 0; k < s->rho.size(); ++k) {
+    if (s->anchor[k] == 0) marginalize.push_back(&s->rho[k]);
+  }
+  for (const auto& r : s->residuals) {
+    if (r.blocks[0] != s->poses[0].data()) continue;  // every factor on pose 0 has it first
+    std::vector<const ceres::Manifold*> mans;
+    for (const double* b : r.blocks) {
+      const bool pose = b != &s->shift && (b < s->rho.data() || b >= s->rho.data() + s->rho.size());
+      mans.push_back(pose ? &manifold : nullptr);
+    }
+    residuals.push_back({r.cost, r.robust ? &loss : nullptr, r.blocks, mans});
+  }
+  return MarginalizationPrior::Build(residuals, marginalize, o);
+}
+
+TEST(StructuredSolver, InformationFormPriorMatchesSquareRootPriorInCeres) {
+  // Build a prior both ways: square root (eigendecompositions) and information form with the
+  // landmarks eliminated one by one; they must agree, and the solves on them too.
+  auto ours = MakeScene(9);
+  auto ref = MakeScene(9);
+  MarginalizationOptions sqrt_form;
+  MarginalizationOptions info_form;
+  info_form.square_root = false;
+  info_form.eliminate_scalar_blocks = true;
+  const auto p_ref = MarginalizeFirstPose(ref.get(), sqrt_form);
+  const auto p_ours = MarginalizeFirstPose(ours.get(), info_form);
+  ASSERT_TRUE(p_ref->has_square_root());
+  ASSERT_FALSE(p_ours->has_square_root());
+  const Eigen::MatrixXd& J = p_ref->jacobian();
+  const double scale = p_ours->information().cwiseAbs().maxCoeff();
+  EXPECT_LT((J.transpose() * J - p_ours->information()).cwiseAbs().maxCoeff(), 1e-9 * scale);
+  EXPECT_LT((J.transpose() * p_ref->residual0() - p_ours->gradient()).cwiseAbs().maxCoeff(),
+            1e-9 * std::max(1.0, p_ours->gradient().cwiseAbs().maxCoeff()));
+  EXPECT_NEAR(p_ours->cost0(), p_ref->cost0(), 1e-9 * std::max(1.0, p_ref->cost0()));
+
+  // Solve the rest of the window (poses 1.., landmarks not anchored at 0) on the prior after
+  // perturbing it: ours with the information form, Ceres with MarginalizationFactor.
+  for (Scene* s : {ours.get(), ref.get()}) {
+    for (std::size_t i = 1; i < s->poses.size(); ++i) s->poses[i][0] += 0.01 * i;
+  }
+  static const PoseManifold manifold;
+  static ceres::HuberLoss loss(1.0);
+  const auto keep = [](const Scene& s, const Scene::Residual& r) {
+    return r.blocks[0] != s.poses[0].data();
+  };
+  StructuredProblem problem;
+  for (std::size_t i = 1; i < ours->poses.size(); ++i) {
+    problem.AddParameterBlock(ours->poses[i].data(), 7, &manifold, false);
+  }
+  problem.AddParameterBlock(&ours->shift, 1, nullptr, false);
+  for (std::size_t k = 0; k < ours->rho.size(); ++k) {
+    if (ours->anchor[k] != 0) problem.AddParameterBlock(&ours->rho[k], 1, nullptr, true);
+  }
+  for (const auto& r : ours->residuals) {
+    if (keep(*ours, r)) problem.AddResidualBlock(r.cost, r.robust ? &loss : nullptr, r.blocks);
+  }
+  problem.AddPrior(p_ours.get(), p_ours->KeptAddresses());
+  StructuredSolverOptions options;
+  options.max_iterations = 50;
+  const StructuredSolverSummary summary = problem.Solve(options);
+  ASSERT_TRUE(summary.usable);
+
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem cp(po);
+  for (std::size_t i = 1; i < ref->poses.size(); ++i) {
+    cp.AddParameterBlock(ref->poses[i].data(), 7, const_cast<PoseManifold*>(&manifold));
+  }
+  for (const auto& r : ref->residuals) {
+    if (keep(*ref, r)) cp.AddResidualBlock(r.cost, r.robust ? &loss : nullptr, r.blocks);
+  }
+  MarginalizationFactor prior_factor(p_ref);
+  cp.AddResidualBlock(&prior_factor, nullptr, p_ref->KeptAddresses());
+  ceres::Solver::Options co;
+  co.linear_solver_type = ceres::DENSE_SCHUR;
+  co.trust_region_strategy_type = ceres::DOGLEG;
+  co.max_num_iterations = 50;
+  co.logging_type = ceres::SILENT;
+  ceres::Solver::Summary cs;
+  ceres::Solve(co, &cp, &cs);
+  EXPECT_NEAR(summary.final_cost, cs.final_cost, 1e-6 * cs.final_cost);
+  for (std::size_t i = 1; i < ours->poses.size(); ++i) {
+    for (int k = 0; k < 7; ++k) EXPECT_NEAR(ours->poses[i][k], ref->poses[i][k], 1e-5);
+  }
 }
 
 struct Difference {

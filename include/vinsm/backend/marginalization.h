@@ -34,6 +34,11 @@ struct MarginalizationOptions {
   /// expensive step): MarginalizationFactor (the Ceres path) needs it; the structured solver
   /// and later Build calls use the information form S, g only.
   bool square_root = true;
+  /// Eliminate each 1-dof marginalized block that shares no residual with another marginalized
+  /// block (an inverse depth) on its own, by a rank-1 update, before the pseudo-inverse of the
+  /// rest (the states): exact where its information exceeds eigenvalue_threshold, and the
+  /// eigendecomposition then runs on 15 dimensions instead of 15 + one per landmark.
+  bool eliminate_scalar_blocks = false;
 };
 
 /// Linear prior left by marginalizing states out of a sliding window (Sibley et al. 2010;
