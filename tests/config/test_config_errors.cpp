@@ -405,6 +405,8 @@ TEST(ConfigErrors, BrokenEstimatorsAreRejectedWithFileKeyAndExpectation) {
        {"backend.num_threads: expected 1 when sequential is true (deterministic mode), got 4"}},
       {"backend:\n  num_threads: 0\nsequential: false\n",
        {"backend.num_threads: expected an integer >= 1, got 0"}},
+      {"backend:\n  solver: gtsam\n",
+       {"backend.solver: expected 'ceres' or 'structured', got 'gtsam'"}},
       {"backend:\n  max_solver_time_s: 0\n",
        {"backend.max_solver_time_s: expected a number > 0, got 0"}},
       {"backend:\n  reprojection_huber_px: -1\n",

@@ -44,6 +44,7 @@ void ExpectEqual(const EstimatorConfig& a, const EstimatorConfig& b) {
   EXPECT_EQ(x.keyframe_parallax_deg, y.keyframe_parallax_deg);
   EXPECT_EQ(x.keyframe_min_tracked, y.keyframe_min_tracked);
   EXPECT_EQ(x.min_observations, y.min_observations);
+  EXPECT_EQ(x.solver, y.solver);
   EXPECT_EQ(x.max_solver_iterations, y.max_solver_iterations);
   EXPECT_EQ(x.max_solver_time_s, y.max_solver_time_s);
   EXPECT_EQ(x.num_threads, y.num_threads);
@@ -110,6 +111,7 @@ EstimatorConfig RandomConfig(unsigned seed) {
   c.backend.keyframe_parallax_deg = 2.0 * u(rng);
   c.backend.keyframe_min_tracked = 30 + coin(rng);
   c.backend.min_observations = 3 + coin(rng);
+  c.backend.solver = "structured";
   c.backend.max_solver_iterations = 12 + coin(rng);
   c.backend.max_solver_time_s = 0.1 * u(rng);
   c.backend.num_threads = 3;
