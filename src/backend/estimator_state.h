@@ -123,4 +123,14 @@ struct EstimatorState {
   EstimatorStats stats;
 };
 
+/// How the window's marginalization priors are built: the Ceres path evaluates the prior as a
+/// residual (MarginalizationFactor, square-root form); the structured solver keeps it in
+/// information form and eliminates the landmarks one by one while building it.
+inline MarginalizationOptions PriorOptions(const EstimatorConfig& config) {
+  MarginalizationOptions options;
+  options.square_root = config.backend.solver != "structured";
+  options.eliminate_scalar_blocks = !options.square_root;
+  return options;
+}
+
 }  // namespace vinsm::backend

@@ -151,7 +151,8 @@ bool Initializer::MetricCameraPoses(int module, const std::vector<Frame*>& frame
     const bool ok = SolvePnpRansac(points, pixels, nullptr, pnp, &(*T_c0_c)[k], &inliers);
     if (!ok || static_cast<int>(inliers.size()) < min_inliers) {
       *why = fmt::format("frame {} of {}: PnP found {} inliers of {} points, needs {}", k,
-                         frames.size(), ok ? inliers.size() : std::size_t{0}, points.size(), min_inliers);
+                         frames.size(), ok ? inliers.size() : std::size_t{0}, points.size(),
+                         min_inliers);
       return false;
     }
   }
@@ -289,7 +290,8 @@ void Initializer::ApplyInitialization(const std::vector<Frame*>& frames,
   const BiasPriorFactor bias_prior(Eigen::Vector3d::Zero(), bg, opt.init_accel_bias_sigma,
                                    opt.init_gyro_bias_sigma);
   s_.prior = MarginalizationPrior::Build(
-      {{&bias_prior, nullptr, {s_.window.front()->speed_bias}, {nullptr}}}, {});
+      {{&bias_prior, nullptr, {s_.window.front()->speed_bias}, {nullptr}}}, {},
+      PriorOptions(s_.config));
   s_.initialized = true;
 }
 

@@ -32,6 +32,13 @@ std::string ResidualName(std::size_t index) {
   return "marginalization residual " + std::to_string(index);
 }
 
+std::vector<int32_t> ParameterBlockSizes(const MarginalizationResidual& res) {
+  if (res.cost) return res.cost->parameter_block_sizes();
+  std::vector<int32_t> sizes;
+  for (const auto& b : res.prior->kept_blocks()) sizes.push_back(b.ambient_size);
+  return sizes;
+}
+
 // Triggs et al. 2000, sec. 4.3 (the correction Ceres applies): the scaled residual and Jacobian
 // whose Gauss-Newton model matches the robust cost rho(|r|^2) / 2 to second order, with the
 // rho'' term dropped where it would make the model non-convex.
@@ -73,8 +80,8 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   std::unordered_map<const double*, int> index;
   for (std::size_t ri = 0; ri < residuals.size(); ++ri) {
     const MarginalizationResidual& res = residuals[ri];
-    if (!res.cost) throw Error(ResidualName(ri) + ": no cost function");
-    const std::vector<int32_t>& sizes = res.cost->parameter_block_sizes();
+    if (!res.cost && !res.prior) throw Error(ResidualName(ri) + ": no cost function");
+    const std::vector<int32_t> sizes = ParameterBlockSizes(res);
     if (res.blocks.size() != sizes.size() || res.manifolds.size() != sizes.size()) {
       throw Error(ResidualName(ri) + ": expected " + std::to_string(sizes.size()) +
                   " parameter blocks and manifolds, got " + std::to_string(res.blocks.size()) +
@@ -147,8 +154,33 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   std::vector<Eigen::MatrixXd> tangent;
   std::vector<double*> jacobian_ptrs;
   std::vector<int> ids;
+  Eigen::VectorXd dx;
+  std::vector<Eigen::Matrix3d> rot;
   for (std::size_t ri = 0; ri < residuals.size(); ++ri) {
     const MarginalizationResidual& res = residuals[ri];
+    if (res.prior) {
+      // An information-form prior: J = J_p M, r = r0 + J_p dx, so J^T J = M^T S M and
+      // J^T r = M^T (g + S dx), with M = diag(I, R_k) per kept block.
+      const MarginalizationPrior& p = *res.prior;
+      p.Linearize(res.blocks.data(), &dx, &rot);
+      const Eigen::VectorXd y = p.gradient() + p.information() * dx;
+      const auto& kb = p.kept_blocks();
+      for (std::size_t a = 0; a < kb.size(); ++a) {
+        const BlockInfo& ba = blocks[index.at(res.blocks[a])];
+        Eigen::VectorXd ya = y.segment(kb[a].tangent_offset, kb[a].tangent_size);
+        if (kb[a].is_pose) ya.tail<3>() = rot[a].transpose() * ya.tail<3>();
+        g.segment(ba.offset, ba.tangent_size) += ya;
+        for (std::size_t c = 0; c < kb.size(); ++c) {
+          const BlockInfo& bc = blocks[index.at(res.blocks[c])];
+          Eigen::MatrixXd Sac = p.information().block(kb[a].tangent_offset, kb[c].tangent_offset,
+                                                      kb[a].tangent_size, kb[c].tangent_size);
+          if (kb[a].is_pose) Sac.bottomRows<3>() = rot[a].transpose() * Sac.bottomRows<3>();
+          if (kb[c].is_pose) Sac.rightCols<3>() = Sac.rightCols<3>() * rot[c];
+          H.block(ba.offset, bc.offset, ba.tangent_size, bc.tangent_size) += Sac;
+        }
+      }
+      continue;
+    }
     const int rows = res.cost->num_residuals();
     const std::size_t nb = res.blocks.size();
     ambient.resize(nb);
@@ -190,21 +222,62 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
   }
 
   // Schur complement with a pseudo-inverse of H_mm.
+  std::vector<int> rest;  // marginalized tangent indices left for the pseudo-inverse
+  for (int i = 0; i < n_m; ++i) rest.push_back(i);
+  if (options.eliminate_scalar_blocks && n_m > 0) {
+    // A 1-dof marginalized block coupled to no other marginalized block (an inverse depth)
+    // is eliminated on its own: a rank-1 update over the indices it touches.
+    std::vector<char> scalar(static_cast<std::size_t>(n_m), 0);
+    for (const BlockInfo& b : blocks) {
+      if (!b.marginalize || b.tangent_size != 1) continue;
+      const int i = b.offset;
+      bool alone = H(i, i) > options.eigenvalue_threshold;
+      for (int j = 0; j < n_m && alone; ++j) alone = j == i || H(i, j) == 0.0;
+      scalar[i] = alone;
+    }
+    rest.clear();
+    std::vector<int> nz;
+    for (int i = 0; i < n_m; ++i) {
+      if (!scalar[i]) {
+        rest.push_back(i);
+        continue;
+      }
+      nz.clear();
+      for (int j = 0; j < n; ++j) {
+        if (j != i && H(i, j) != 0.0) nz.push_back(j);
+      }
+      const double inv = 1.0 / H(i, i);
+      for (const int a : nz) {
+        const double f = H(a, i) * inv;
+        g[a] -= f * g[i];
+        for (const int c : nz) H(a, c) -= f * H(i, c);
+      }
+    }
+  }
   Eigen::MatrixXd S = H.bottomRightCorner(n_k, n_k);
   Eigen::VectorXd g_k = g.tail(n_k);
-  if (n_m > 0) {
-    const Eigen::MatrixXd H_mm =
-        0.5 * (H.topLeftCorner(n_m, n_m) + H.topLeftCorner(n_m, n_m).transpose());
+  if (!rest.empty()) {
+    std::vector<int> kept(static_cast<std::size_t>(n_k));
+    for (int i = 0; i < n_k; ++i) kept[i] = n_m + i;
+    const Eigen::MatrixXd H_mm = 0.5 * (H(rest, rest) + H(rest, rest).transpose());
     const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig_m(H_mm);
     const Eigen::VectorXd inv_values = (eig_m.eigenvalues().array() > options.eigenvalue_threshold)
                                            .select(eig_m.eigenvalues().array().inverse(), 0.0);
     // H_km H_mm^+ = (H_km V) diag(1/lambda) V^T.
-    const Eigen::MatrixXd H_km_V = H.bottomLeftCorner(n_k, n_m) * eig_m.eigenvectors();
+    const Eigen::MatrixXd H_km_V = H(kept, rest) * eig_m.eigenvectors();
     const Eigen::MatrixXd K = H_km_V * inv_values.asDiagonal() * eig_m.eigenvectors().transpose();
-    S.noalias() -= K * H.topRightCorner(n_m, n_k);
-    g_k.noalias() -= K * g.head(n_m);
+    S.noalias() -= K * H(rest, kept);
+    g_k.noalias() -= K * g(rest);
   }
   S = 0.5 * (S + S.transpose());
+  prior->S_ = S;
+  prior->g_ = g_k;
+  if (!options.square_root) {
+    // c = g^T S^+ g / 2 (= r0^T r0 / 2 of the square-root form), from a pivoted LDL^T whose
+    // solve leaves the directions of zero pivots out.
+    prior->cost0_ = 0.5 * g_k.dot(S.ldlt().solve(g_k));
+    return prior;
+  }
 
   // S = V diag(s) V^T -> J_p = diag(sqrt s) V^T, r0 = diag(1/sqrt s) V^T g over s > threshold.
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig_s(S);
@@ -224,7 +297,26 @@ std::shared_ptr<const MarginalizationPrior> MarginalizationPrior::Build(
     prior->J_.row(static_cast<Eigen::Index>(row)) = sqrt_s * v.transpose();
     prior->r0_[static_cast<Eigen::Index>(row)] = v.dot(g_k) / sqrt_s;
   }
+  prior->cost0_ = 0.5 * prior->r0_.squaredNorm();
   return prior;
+}
+
+void MarginalizationPrior::Linearize(double const* const* parameters, Eigen::VectorXd* dx,
+                                     std::vector<Eigen::Matrix3d>* rotation_derivatives) const {
+  dx->resize(tangent_size());
+  rotation_derivatives->resize(kept_.size());
+  for (std::size_t k = 0; k < kept_.size(); ++k) {
+    const KeptBlock& b = kept_[k];
+    const double* x = parameters[k];
+    if (b.is_pose) {
+      b.manifold->Minus(x, b.x0.data(), dx->data() + b.tangent_offset);
+      (*rotation_derivatives)[k] = PoseMinusRotationDerivative(x, b.x0.data());
+    } else {
+      dx->segment(b.tangent_offset, b.tangent_size) =
+          Eigen::Map<const Eigen::VectorXd>(x, b.ambient_size) - b.x0;
+      (*rotation_derivatives)[k].setIdentity();
+    }
+  }
 }
 
 std::vector<double*> MarginalizationPrior::KeptAddresses() const {
@@ -266,6 +358,9 @@ void MarginalizationPrior::Evaluate(double const* const* parameters, double* res
 
 MarginalizationFactor::MarginalizationFactor(std::shared_ptr<const MarginalizationPrior> prior)
     : prior_(std::move(prior)) {
+  if (!prior_->has_square_root()) {
+    throw Error("MarginalizationFactor: the prior was built without its square-root form");
+  }
   set_num_residuals(prior_->num_residuals());
   for (const MarginalizationPrior::KeptBlock& b : prior_->kept_blocks()) {
     mutable_parameter_block_sizes()->push_back(b.ambient_size);
@@ -283,6 +378,17 @@ MarginalizationResidual MarginalizationFactor::AsResidual(std::vector<double*> b
   res.cost = this;
   res.blocks = blocks.empty() ? prior_->KeptAddresses() : std::move(blocks);
   for (const MarginalizationPrior::KeptBlock& b : prior_->kept_blocks()) {
+    res.manifolds.push_back(b.manifold);
+  }
+  return res;
+}
+
+MarginalizationResidual MarginalizationFactor::InformationResidual(
+    const MarginalizationPrior& prior, std::vector<double*> blocks) {
+  MarginalizationResidual res;
+  res.prior = &prior;
+  res.blocks = blocks.empty() ? prior.KeptAddresses() : std::move(blocks);
+  for (const MarginalizationPrior::KeptBlock& b : prior.kept_blocks()) {
     res.manifolds.push_back(b.manifold);
   }
   return res;

@@ -1,6 +1,7 @@
 #include "marginalizer.h"
 
 #include <chrono>
+#include <optional>
 
 #include <spdlog/spdlog.h>
 
@@ -30,7 +31,8 @@ void Marginalizer::MarginalizeOldest() {
   Frame* next = s_.window[1].get();
   std::vector<FactorSpec> specs;
   std::vector<const double*> marginalize = {oldest->pose, oldest->speed_bias};
-  if (s_.prior) {
+  const MarginalizationOptions options = PriorOptions(s_.config);
+  if (s_.prior && options.square_root) {
     specs.push_back({std::make_unique<MarginalizationFactor>(s_.prior), nullptr, {}, {}});
   }
   if (oldest->to_next->SumDt() <= s_.config.backend.max_imu_interval_s) {
@@ -52,6 +54,9 @@ void Marginalizer::MarginalizeOldest() {
     if (specs.size() > before) marginalize.push_back(feature.rho);
   }
   std::vector<MarginalizationResidual> residuals;
+  if (s_.prior && !options.square_root) {
+    residuals.push_back(MarginalizationFactor::InformationResidual(*s_.prior));
+  }
   for (FactorSpec& s : specs) {
     if (auto* prior_factor = dynamic_cast<MarginalizationFactor*>(s.cost.get())) {
       residuals.push_back(prior_factor->AsResidual());
@@ -60,7 +65,7 @@ void Marginalizer::MarginalizeOldest() {
     }
   }
   try {
-    s_.prior = MarginalizationPrior::Build(residuals, marginalize);
+    s_.prior = MarginalizationPrior::Build(residuals, marginalize, options);
   } catch (const Error& e) {
     spdlog::warn("marginalization failed ({}); continuing without a prior", e.what());
     s_.prior.reset();
@@ -80,11 +85,15 @@ void Marginalizer::DropFrame(Frame* frame) {
     if (!marginalize.empty()) {
       // The frame is already part of the prior: Schur-complement it out of the prior rather
       // than deleting information the prior holds about its neighbours.
-      const MarginalizationFactor factor(s_.prior);
+      const MarginalizationOptions options = PriorOptions(s_.config);
+      std::optional<MarginalizationFactor> factor;
+      if (options.square_root) factor.emplace(s_.prior);
+      const MarginalizationResidual input =
+          factor ? factor->AsResidual() : MarginalizationFactor::InformationResidual(*s_.prior);
       const bool everything = marginalize.size() == s_.prior->kept_blocks().size();
       try {
         s_.prior =
-            everything ? nullptr : MarginalizationPrior::Build({factor.AsResidual()}, marginalize);
+            everything ? nullptr : MarginalizationPrior::Build({input}, marginalize, options);
       } catch (const Error& e) {
         spdlog::warn("marginalizing a dropped frame out of the prior failed ({})", e.what());
         s_.prior.reset();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <unordered_map>
 
 #include <ceres/ordered_groups.h>
@@ -81,7 +82,11 @@ void ProblemBuilder::Solve() {
     FeatureFactors(feature, *s_.modules[feature.module], &s_.pose_manifold,
                    s_.config.backend.depth_gate_m, &specs);
   }
-  if (s_.prior) {
+  // Both solvers take the same blocks, factors, constant blocks and bounds: Ceres (the
+  // reference) or the structured solver, which eliminates the inverse depths per landmark and
+  // takes the prior in information form.
+  const bool structured = s_.config.backend.solver == "structured";
+  if (s_.prior && !structured) {
     specs.push_back({std::make_unique<MarginalizationFactor>(s_.prior),
                      nullptr,
                      s_.prior->KeptAddresses(),
@@ -126,19 +131,46 @@ void ProblemBuilder::Solve() {
   problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
+  std::optional<ceres::Problem> problem;
   ceres::Solver::Options options;
-  options.linear_solver_ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  if (structured) {
+    structured_.Clear();
+  } else {
+    problem.emplace(problem_options);
+    options.linear_solver_ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  }
   for (std::size_t k = 0; k < slots.size(); ++k) {
     double* block = in_arena.at(slots[k].state);
-    problem.AddParameterBlock(block, slots[k].size, slots[k].pose ? &s_.pose_manifold : nullptr);
-    options.linear_solver_ordering->AddElementToGroup(block, k >= first_depth ? 0 : 1);
+    const bool landmark = k >= first_depth;
+    const ceres::Manifold* manifold = slots[k].pose ? &s_.pose_manifold : nullptr;
+    if (structured) {
+      structured_.AddParameterBlock(block, slots[k].size, manifold, landmark);
+    } else {
+      problem->AddParameterBlock(block, slots[k].size, slots[k].pose ? &s_.pose_manifold : nullptr);
+      options.linear_solver_ordering->AddElementToGroup(block, landmark ? 0 : 1);
+    }
   }
   for (FactorSpec& spec : specs) {
     for (double*& block : spec.blocks) block = in_arena.at(block);
-    problem.AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
-                             spec.blocks);
+    if (structured) {
+      structured_.AddResidualBlock(spec.cost.get(), spec.loss, spec.blocks);
+    } else {
+      problem->AddResidualBlock(spec.cost.get(), const_cast<ceres::LossFunction*>(spec.loss),
+                                spec.blocks);
+    }
   }
+  if (s_.prior && structured) {
+    std::vector<double*> prior_blocks = s_.prior->KeptAddresses();
+    for (double*& block : prior_blocks) block = in_arena.at(block);
+    structured_.AddPrior(s_.prior.get(), prior_blocks);
+  }
+  const auto set_constant = [&](double* block) {
+    if (structured) {
+      structured_.SetParameterBlockConstant(block);
+    } else {
+      problem->SetParameterBlockConstant(block);
+    }
+  };
   const double second_axis_rate =
       s_.config.backend.estimate_extrinsic ? SecondAxisRotationRateDegS() : 0.0;
   for (std::size_t i = 0; i < s_.modules.size(); ++i) {
@@ -149,44 +181,56 @@ void ProblemBuilder::Solve() {
     const bool td_free = s_.config.backend.estimate_td && TimeOffsetExcited(module);
     for (const double* ext : {mod.ext0, mod.ext1}) {
       const auto it = in_arena.find(ext);
-      if (it != in_arena.end() && problem.HasParameterBlock(it->second)) {
-        if (ext_free) {
-          ++s_.stats.modules[i].solves_extrinsic_free;
-        } else {
-          problem.SetParameterBlockConstant(it->second);
-        }
+      if (it == in_arena.end()) continue;  // every slot is a parameter block of the problem
+      if (ext_free) {
+        ++s_.stats.modules[i].solves_extrinsic_free;
+      } else {
+        set_constant(it->second);
       }
     }
     double* td = in_arena.at(mod.td);
-    if (problem.HasParameterBlock(td)) {
-      if (td_free) {
-        ++s_.stats.modules[i].solves_td_free;
-        const double bound = s_.config.backend.td_max_offset_s;
-        problem.SetParameterLowerBound(td, 0, mod.calib.t_d - bound);
-        problem.SetParameterUpperBound(td, 0, mod.calib.t_d + bound);
+    if (td_free) {
+      ++s_.stats.modules[i].solves_td_free;
+      const double bound = s_.config.backend.td_max_offset_s;
+      if (structured) {
+        structured_.SetParameterBounds(td, 0, mod.calib.t_d - bound, mod.calib.t_d + bound);
       } else {
-        problem.SetParameterBlockConstant(td);
+        problem->SetParameterLowerBound(td, 0, mod.calib.t_d - bound);
+        problem->SetParameterUpperBound(td, 0, mod.calib.t_d + bound);
       }
+    } else {
+      set_constant(td);
     }
   }
 
-  options.linear_solver_type = ceres::DENSE_SCHUR;
-  options.trust_region_strategy_type = ceres::DOGLEG;
-  options.max_num_iterations = s_.config.backend.max_solver_iterations;
-  // A wall-clock budget makes the result depend on machine load: the deterministic
-  // (sequential) mode bounds the solve by iterations only.
-  if (!s_.config.sequential)
-    options.max_solver_time_in_seconds = s_.config.backend.max_solver_time_s;
-  options.num_threads = s_.config.backend.num_threads;
-  options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
   const Pose3 oldest_before = ReadPoseBlock(s_.window.front()->pose);
-  ceres::Solve(options, &problem, &summary);
-  s_.last_solve_failed = !summary.IsSolutionUsable();
-  s_.stats.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
-  // Ceres records the initial evaluation as iteration 0; the others are the steps.
-  s_.stats.solver_iterations.push_back(
-      summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
+  if (structured) {
+    StructuredSolverOptions structured_options;
+    structured_options.max_iterations = s_.config.backend.max_solver_iterations;
+    if (!s_.config.sequential) structured_options.max_time_s = s_.config.backend.max_solver_time_s;
+    const StructuredSolverSummary summary = structured_.Solve(structured_options);
+    s_.last_solve_failed = !summary.usable;
+    s_.stats.ceres_ms.push_back(summary.total_time_s * 1e3);
+    s_.stats.solver_iterations.push_back(summary.iterations);
+  } else {
+    options.linear_solver_type = ceres::DENSE_SCHUR;
+    options.trust_region_strategy_type = ceres::DOGLEG;
+    options.max_num_iterations = s_.config.backend.max_solver_iterations;
+    // A wall-clock budget makes the result depend on machine load: the deterministic
+    // (sequential) mode bounds the solve by iterations only.
+    if (!s_.config.sequential) {
+      options.max_solver_time_in_seconds = s_.config.backend.max_solver_time_s;
+    }
+    options.num_threads = s_.config.backend.num_threads;
+    options.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &*problem, &summary);
+    s_.last_solve_failed = !summary.IsSolutionUsable();
+    s_.stats.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
+    // Ceres records the initial evaluation as iteration 0; the others are the steps.
+    s_.stats.solver_iterations.push_back(
+        summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
+  }
   for (const Slot& slot : slots) {
     const double* solved = in_arena.at(slot.state);
     std::copy(solved, solved + slot.size, slot.state);

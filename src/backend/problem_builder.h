@@ -8,6 +8,7 @@
 #include <ceres/manifold.h>
 
 #include "estimator_state.h"
+#include "vinsm/backend/structured_solver.h"
 
 namespace vinsm::backend {
 
@@ -42,6 +43,8 @@ class ProblemBuilder {
   void RestoreGauge(const Pose3& oldest_before);
 
   EstimatorState& s_;
+  /// backend.solver "structured": kept between solves so its buffers are reused.
+  StructuredProblem structured_;
 };
 
 }  // namespace vinsm::backend

@@ -864,5 +864,47 @@ TEST(Estimator, RunsAreBitIdentical) {
   }
 }
 
+// g. The structured solver (backend.solver: structured) on the same noisy flight: the same
+// trajectory as the Ceres path to a fraction of its error, the same accuracy bound, and its
+// reruns bit-identical too.
+TEST(Estimator, StructuredSolverFollowsCeresAndIsDeterministic) {
+  Scenario sc = Noisy();
+  sc.duration_s = 6.0;
+  const RunResult ceres_run = Simulate(sc);
+  EstimatorConfig config = TestConfig();
+  config.backend.solver = "structured";
+  const RunResult a = Simulate(sc, config);
+  const RunResult b = Simulate(sc, config);
+  ASSERT_EQ(a.outputs.size(), b.outputs.size());
+  for (std::size_t i = 0; i < a.outputs.size(); ++i) {
+    const std::vector<double> ba = Bits(a.outputs[i]);
+    const std::vector<double> bb = Bits(b.outputs[i]);
+    ASSERT_EQ(std::memcmp(ba.data(), bb.data(), ba.size() * sizeof(double)), 0) << i;
+  }
+  EXPECT_EQ(a.stats.resets, 0);
+  const Accuracy acc_ceres = Evaluate(ceres_run, sc);
+  const Accuracy acc = Evaluate(a, sc);
+  SCOPED_TRACE("ceres: " + Describe(acc_ceres, ceres_run));
+  SCOPED_TRACE("structured: " + Describe(acc, a));
+  EXPECT_GT(acc.count, acc_ceres.count * 9 / 10);
+  EXPECT_LT(acc.ate_rmse, 0.015);
+  EXPECT_LT(acc.ate_rmse, acc_ceres.ate_rmse * 1.1 + 0.0005);
+  // Both solvers use Ceres' dogleg rules on the same factors, but each solve stops at the
+  // iteration cap, so the paths part by rounding: the two estimates stay closer to each other
+  // than either is to the truth.
+  double sum_sq = 0.0;
+  std::size_t matched = 0;
+  for (const FrameEstimate& e : a.outputs) {
+    for (const FrameEstimate& c : ceres_run.outputs) {
+      if (c.t_ns != e.t_ns) continue;
+      sum_sq += (c.state.p - e.state.p).squaredNorm();
+      ++matched;
+    }
+  }
+  ASSERT_GT(matched, a.outputs.size() * 9 / 10);
+  const double rms_diff = std::sqrt(sum_sq / static_cast<double>(matched));
+  EXPECT_LT(rms_diff, acc_ceres.ate_rmse) << "rms difference " << rms_diff;
+}
+
 }  // namespace
 }  // namespace vinsm::backend
