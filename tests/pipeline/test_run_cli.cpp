@@ -389,9 +389,13 @@ trajectory:
                                               " warnings; the first: t = "))
       << jitter_lines[0];
   EXPECT_TRUE(LinesStartingWith(r.err, "warning: ceres: ").empty()) << r.err;
-  // The initializer's final message (issue 22, third bullet) is checked here once it names the
-  // failing check; today the run ends with "never initialized" and status 1.
+  // The run never initializes; the final message says what the initializer measured and which
+  // check rejected its furthest attempt (issue 22), so a calibration problem is not mistaken
+  // for too little motion.
   EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("never initialized"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("attempt(s), best parallax"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rejected by the "), std::string::npos) << r.err;
 
   // --verbose: every occurrence, the solver's as "warning: ceres: file.cc:line] text".
   const Output v = RunVinsmSplit(run + " --verbose --out " + dir + "/verbose", dir + "/verbose");
