@@ -478,7 +478,9 @@ bool StructuredProblem::SolveDamped(double radius, const StructuredSolverOptions
     if (llt.info() != Eigen::Success) return false;
     const RowMap W(w_.data() + l.w_offset, l.tangent, l.w_cols);
     RowMap M(m_.data() + l.w_offset, l.tangent, l.w_cols);
-    M = llt.solve(W);
+    // A landmark coupled to no free state (all its other blocks constant) has an empty W, whose
+    // buffer may be null: Eigen's solve must not touch it.
+    if (l.w_cols > 0) M = llt.solve(W);
     VecMap hb(hb_l_.data() + l.b_offset, l.tangent);
     hb = llt.solve(ConstVecMap(b_l_.data() + l.b_offset, l.tangent));
     for (int i = 0; i < l.num_links; ++i) {
