@@ -8,6 +8,9 @@ foreach(src ${VINSM_BENCH_SOURCES})
   # Benchmarks share the tests' synthetic-image helpers (tests/test_images.h).
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 endforeach()
+# bench_backend repeats window solves and marginalizations through the estimator's internals
+# (src/backend/estimator_internals.h), as the component tests do.
+target_include_directories(bench_backend PRIVATE ${PROJECT_SOURCE_DIR}/src)
 
 # Not a Google Benchmark: peak memory of the ROS 2 reader on a large MCAP (docs/BENCHMARKS.md).
 add_executable(ros2_bag_memory ros2_bag_memory.cpp)

@@ -10,6 +10,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "estimator_internals.h"
 #include "estimator_state.h"
 #include "health_monitor.h"
 #include "initializer.h"
@@ -252,6 +253,61 @@ void Estimator::Impl::Reset() {
   s.initialized = false;
   initializer.Clear();
   s.last_solve_failed = false;
+}
+
+EstimatorState& EstimatorInternals::State(Estimator& estimator) { return estimator.impl_->s; }
+ProblemBuilder& EstimatorInternals::Builder(Estimator& estimator) {
+  return estimator.impl_->builder;
+}
+Marginalizer& EstimatorInternals::Slider(Estimator& estimator) {
+  return estimator.impl_->marginalizer;
+}
+
+namespace {
+
+// Visits every value WindowValues keeps, in one fixed order.
+template <typename State, typename Fn>
+void ForEachSolvedValue(State& s, Fn&& fn) {
+  for (const auto& f : s.window) {
+    fn(f->pose, 7);
+    fn(f->speed_bias, 9);
+  }
+  for (const auto& mod : s.modules) {
+    fn(mod->ext0, 7);
+    fn(mod->ext1, 7);
+    fn(mod->td, 1);
+  }
+  for (auto& entry : s.features) fn(entry.second.rho, 1);
+}
+
+}  // namespace
+
+WindowValues::WindowValues(const EstimatorState& s)
+    : last_solve_failed_(s.last_solve_failed),
+      last_active_features_(s.last_active_features),
+      solver_times_(s.stats.ceres_ms.size()),
+      solves_(s.stats.solver_iterations.size()),
+      module_stats_(s.stats.modules) {
+  ForEachSolvedValue(s, [&](const double* x, int n) { values_.insert(values_.end(), x, x + n); });
+  for (const auto& entry : s.features) flags_.push_back(entry.second.active ? 1 : 0);
+}
+
+void WindowValues::Restore(EstimatorState* s) const {
+  std::size_t k = 0;
+  ForEachSolvedValue(*s, [&](double* x, int n) {
+    assert(k + static_cast<std::size_t>(n) <= values_.size());
+    std::copy(values_.begin() + static_cast<std::ptrdiff_t>(k),
+              values_.begin() + static_cast<std::ptrdiff_t>(k) + n, x);
+    k += static_cast<std::size_t>(n);
+  });
+  assert(k == values_.size() && flags_.size() == s->features.size());
+  std::size_t i = 0;
+  for (auto& entry : s->features) entry.second.active = flags_[i++] != 0;
+  s->last_solve_failed = last_solve_failed_;
+  s->last_active_features = last_active_features_;
+  s->stats.ceres_ms.resize(solver_times_);
+  s->stats.solver_iterations.resize(solves_);
+  s->stats.modules = module_stats_;
 }
 
 }  // namespace vinsm::backend

@@ -28,6 +28,14 @@ void Marginalizer::SlideWindow(int module, Frame* newest) {
 
 void Marginalizer::MarginalizeOldest() {
   Frame* oldest = s_.window.front().get();
+  s_.prior = OldestFramePrior();
+  ++s_.stats.modules[oldest->module].frames_marginalized;
+  sliding_.RemoveObservationsOf(oldest, true);
+  s_.window.erase(s_.window.begin());
+}
+
+std::shared_ptr<const MarginalizationPrior> Marginalizer::OldestFramePrior() const {
+  Frame* oldest = s_.window.front().get();
   Frame* next = s_.window[1].get();
   std::vector<FactorSpec> specs;
   std::vector<const double*> marginalize = {oldest->pose, oldest->speed_bias};
@@ -65,14 +73,11 @@ void Marginalizer::MarginalizeOldest() {
     }
   }
   try {
-    s_.prior = MarginalizationPrior::Build(residuals, marginalize, options);
+    return MarginalizationPrior::Build(residuals, marginalize, options);
   } catch (const Error& e) {
     spdlog::warn("marginalization failed ({}); continuing without a prior", e.what());
-    s_.prior.reset();
+    return nullptr;
   }
-  ++s_.stats.modules[oldest->module].frames_marginalized;
-  sliding_.RemoveObservationsOf(oldest, true);
-  s_.window.erase(s_.window.begin());
 }
 
 void Marginalizer::DropFrame(Frame* frame) {

@@ -136,6 +136,9 @@ class Estimator {
   BufferSizes buffer_sizes() const;
 
  private:
+  // The back-end benchmarks' access to the state and components (src/backend/
+  // estimator_internals.h); not part of the library's interface.
+  friend class EstimatorInternals;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
