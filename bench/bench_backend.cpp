@@ -24,6 +24,7 @@
 
 #include "backend/estimator_internals.h"
 #include "vinsm/backend/estimator.h"
+#include "vinsm/core/error.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/tracks.h"
@@ -164,9 +165,14 @@ class Recordings {
       return nullptr;
     }
     Slot& slot = slots_[workload];
-    if (!slot.input) slot.input = std::make_unique<Input>(MakeInput(w));
     std::unique_ptr<RecordedWindow>& rec = solver == "ceres" ? slot.ceres : slot.structured;
-    if (!rec) rec = Record(w, *slot.input, solver);
+    try {
+      if (!slot.input) slot.input = std::make_unique<Input>(MakeInput(w));
+      if (!rec) rec = Record(w, *slot.input, solver);
+    } catch (const Error& e) {
+      *skip_reason = std::string(w.name) + ": " + e.what();
+      return nullptr;
+    }
     if (!rec->error.empty()) {
       *skip_reason = rec->error;
       return nullptr;
