@@ -12,7 +12,7 @@ endif()
 option(VINSM_WERROR "Treat warnings as errors" OFF)
 option(VINSM_BUILD_TESTS "Build unit tests" ON)
 option(VINSM_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ON)
-option(VINSM_WITH_ROS "Build the ROS 1 bag reader and node when ROS is found" ON)
+option(VINSM_WITH_ROS "Build the ROS 1 bag writer and node when ROS is found" ON)
 set(VINSM_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
 option(VINSM_FUZZ "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
 
@@ -57,7 +57,7 @@ foreach(module core camera config io io_ros2 imu eval sim frontend coordinator p
   add_subdirectory(src/${module})
 endforeach()
 
-# ---- optional ROS 1 bag reader (the core never includes a ROS header) ---------------------------
+# ---- optional ROS 1 bag writer (the core, which reads .bag files, never includes a ROS header) -
 set(VINSM_HAVE_ROSBAG OFF)
 if(VINSM_WITH_ROS)
   # Debian's ROS CMake helpers run Python scripts that need Debian's python3 (with its modules),
@@ -74,7 +74,7 @@ if(VINSM_WITH_ROS)
     set(VINSM_HAVE_ROSBAG ON)
     add_subdirectory(src/io_rosbag)
   else()
-    message(STATUS "vinsm: ROS 1 rosbag/sensor_msgs not found; bag reader not built")
+    message(STATUS "vinsm: ROS 1 rosbag/sensor_msgs not found; bag writer not built")
   endif()
 endif()
 

@@ -21,19 +21,21 @@ list(APPEND _fuzz_lib_sources
   ${PROJECT_SOURCE_DIR}/src/io/image_decode.cpp
   ${PROJECT_SOURCE_DIR}/src/io/measurement_source.cpp
   ${PROJECT_SOURCE_DIR}/src/io/stamp_match.cpp)
-# The ROS 2 reader and writer (the writer only because they share a module; it is not fuzzed).
+# The bag readers (ROS 2 and ROS 1: fuzz_mcap, fuzz_ros2_sqlite, fuzz_rosbag) and the ROS 2 writer
+# (only because they share a module; it is not fuzzed). No ROS is needed.
 file(GLOB _fuzz_ros2_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/io_ros2/*.cpp)
 list(APPEND _fuzz_lib_sources ${_fuzz_ros2_sources})
 find_package(SQLite3 REQUIRED)
 find_library(VINSM_ZSTD_LIBRARY zstd REQUIRED)
 find_library(VINSM_LZ4_LIBRARY lz4 REQUIRED)
+find_library(VINSM_BZ2_LIBRARY bz2 REQUIRED)
 
 add_library(vinsm_fuzz_parsers STATIC ${_fuzz_lib_sources})
 target_include_directories(vinsm_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_include_directories(vinsm_fuzz_parsers SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(vinsm_fuzz_parsers
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} yaml-cpp fmt::fmt ${SQLite3_LIBRARIES} ${VINSM_ZSTD_LIBRARY}
-         ${VINSM_LZ4_LIBRARY}
+         ${VINSM_LZ4_LIBRARY} ${VINSM_BZ2_LIBRARY}
   PRIVATE vinsm_warnings)
 # fuzzer-no-link: coverage instrumentation without libFuzzer's main (that comes with each target).
 # No recovery: a UB report must fail the run like a crash.
@@ -58,32 +60,7 @@ vinsm_add_fuzzer(fuzz_trajectory)
 vinsm_add_fuzzer(fuzz_image_decode)
 vinsm_add_fuzzer(fuzz_mcap)
 vinsm_add_fuzzer(fuzz_ros2_sqlite)
-
-# The ROS 1 bag reader, when ROS 1 is installed (the fuzz build itself is configured without the
-# ROS node: VINSM_WITH_ROS=OFF). Its sources are compiled into the target, instrumented; rosbag's
-# own libraries are not (crashes in them still show, with less coverage guidance).
-# As in the top-level CMakeLists.txt: Debian's ROS CMake helpers need Debian's python3.
-if(NOT PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
-  set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for ROS CMake helpers")
-endif()
-if(NOT Python3_EXECUTABLE AND PYTHON_EXECUTABLE)
-  set(Python3_EXECUTABLE ${PYTHON_EXECUTABLE} CACHE FILEPATH "Python for ROS CMake helpers")
-endif()
-find_package(rosbag QUIET)
-find_package(sensor_msgs QUIET)
-find_package(geometry_msgs QUIET)
-find_package(nav_msgs QUIET)
-if(rosbag_FOUND AND sensor_msgs_FOUND AND geometry_msgs_FOUND AND nav_msgs_FOUND)
-  file(GLOB _fuzz_rosbag_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/io_rosbag/*.cpp)
-  vinsm_add_fuzzer(fuzz_rosbag)
-  target_sources(fuzz_rosbag PRIVATE ${_fuzz_rosbag_sources})
-  target_include_directories(fuzz_rosbag SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS}
-                             ${sensor_msgs_INCLUDE_DIRS} ${geometry_msgs_INCLUDE_DIRS}
-                             ${nav_msgs_INCLUDE_DIRS})
-  target_link_libraries(fuzz_rosbag PRIVATE ${rosbag_LIBRARIES})
-else()
-  message(STATUS "vinsm fuzz: ROS 1 rosbag not found; fuzz_rosbag not built")
-endif()
+vinsm_add_fuzzer(fuzz_rosbag)
 
 get_property(_fuzzers GLOBAL PROPERTY VINSM_FUZZERS)
 add_custom_target(vinsm_fuzzers DEPENDS ${_fuzzers})

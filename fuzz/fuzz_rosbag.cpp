@@ -1,6 +1,6 @@
-// Fuzzes the ROS 1 bag reader (src/io_rosbag: rosbag's parser under vinsm's reader, pose reader,
-// info and metadata): the input is a .bag file. Seeds: small bags written by RosbagWriter
-// (uncompressed, lz4, bz2). Built only when the fuzz build finds ROS 1 (fuzz/CMakeLists.txt).
+// Fuzzes the ROS 1 bag reader (src/io_ros2/ros1_file.cpp and ros1_msg.cpp under the bag reader,
+// pose reader, info and metadata; no librosbag): the input is a .bag file. Seeds: small bags
+// written by RosbagWriter (uncompressed, lz4, bz2).
 
 #include <cstddef>
 #include <cstdint>

@@ -15,7 +15,7 @@ done
 
 packages=(
   build-essential cmake git pkg-config
-  libsqlite3-dev libzstd-dev liblz4-dev  # ROS 2 bags (rosbag2 SQLite3, MCAP chunks)
+  libsqlite3-dev libzstd-dev liblz4-dev libbz2-dev  # bags: rosbag2 SQLite3, MCAP / ROS 1 chunks
   libeigen3-dev libceres-dev libgoogle-glog-dev libopencv-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libspdlog-dev libfmt-dev
   python3-matplotlib python3-numpy

@@ -150,7 +150,7 @@ run_fuzzers() {
   local bin="$fuzz_dir/bin" failed=0 target dict ran=0
   mkdir -p "$fuzz_dir/artifacts"
   for target in $(cd fuzz/corpus && ls); do
-    if [[ ! -x $bin/$target ]]; then  # fuzz_rosbag needs ROS 1 (fuzz/CMakeLists.txt)
+    if [[ ! -x $bin/$target ]]; then  # a corpus without its target in fuzz/CMakeLists.txt
       echo "-- $target: not built in this configuration, skipped"
       continue
     fi

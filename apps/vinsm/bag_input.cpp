@@ -6,27 +6,15 @@
 #include "vinsm/core/error.h"
 #include "vinsm/io_ros2/cdr.h"
 #include "vinsm/io_ros2/ros2_bag.h"
-#ifdef VINSM_HAVE_ROSBAG
 #include "vinsm/io_rosbag/rosbag_reader.h"
-#endif
 
 namespace vinsm::cli {
 namespace {
 
-#ifndef VINSM_HAVE_ROSBAG
-[[noreturn]] void NoRos1(const std::string& path) {
-  throw Error(path + ": this build has no ROS 1 bag support (ROS 1 packages not found)");
-}
-#endif
-
 // Text entries the bag's writer stored (rig.yaml, estimator.yaml).
 std::map<std::string, std::string> StoredEntries(const std::string& path, BagKind kind) {
   if (kind == BagKind::kRos2) return ReadRos2BagMetadata(path);
-#ifdef VINSM_HAVE_ROSBAG
   return ReadRosbagMetadata(path);
-#else
-  NoRos1(path);
-#endif
 }
 
 }  // namespace
@@ -87,21 +75,13 @@ void PrintRunInputs(const RunInputs& in, std::ostream& os) {
 std::unique_ptr<MeasurementSource> OpenBagDataset(const std::string& path, BagKind kind,
                                                   const RigConfig& rig) {
   if (kind == BagKind::kRos2) return OpenRos2Dataset(path, rig);
-#ifdef VINSM_HAVE_ROSBAG
   return OpenRosbagDataset(path, rig);
-#else
-  NoRos1(path);
-#endif
 }
 
 Trajectory ReadBagPoses(const std::string& path, BagKind kind, const std::string& topic,
                         Diagnostics* diag) {
   if (kind == BagKind::kRos2) return ReadRos2Poses(path, topic, diag);
-#ifdef VINSM_HAVE_ROSBAG
   return ReadRosbagPoses(path, topic, diag);
-#else
-  NoRos1(path);
-#endif
 }
 
 std::string OnlyPoseTopic(const std::string& path, BagKind kind) {
@@ -125,11 +105,7 @@ std::string OnlyPoseTopic(const std::string& path, BagKind kind) {
 
 BagInfo ReadBagInfo(const std::string& path, BagKind kind) {
   if (kind == BagKind::kRos2) return ReadRos2BagInfo(path);
-#ifdef VINSM_HAVE_ROSBAG
   return ReadRosbagInfo(path);
-#else
-  NoRos1(path);
-#endif
 }
 
 }  // namespace vinsm::cli

@@ -104,7 +104,7 @@ void WriteBag(const std::string& dataset_dir, const std::string& bag_path,
     WriteSimBag(dataset_dir, bag_path, &writer);
 #else
     throw Error("sim: --bag " + bag_path +
-                ": this build has no ROS 1 bag support (ROS 1 "
+                ": this build has no ROS 1 bag writer (ROS 1 "
                 "packages not found); write .mcap or --bag-format sqlite3 instead");
 #endif
     return;

@@ -15,18 +15,20 @@ namespace vinsm::ros2_detail {
 namespace fs = std::filesystem;
 namespace {
 
-enum class Kind { kNone, kMcap, kSqlite };
+enum class Kind { kNone, kMcap, kSqlite, kRos1 };
 
 Kind KindOf(const fs::path& p) {
   const std::string ext = p.extension().string();
   if (ext == ".mcap") return Kind::kMcap;
   if (ext == ".db3") return Kind::kSqlite;
+  if (ext == ".bag") return Kind::kRos1;
   // A bare file under another name: by its first bytes.
   std::ifstream in(p, std::ios::binary);
   char head[16] = {};
   in.read(head, sizeof head);
   if (in.gcount() >= 8 && std::memcmp(head, "\x89MCAP0\r\n", 8) == 0) return Kind::kMcap;
   if (in.gcount() == 16 && std::memcmp(head, "SQLite format 3", 16) == 0) return Kind::kSqlite;
+  if (in.gcount() >= 8 && std::memcmp(head, "#ROSBAG ", 8) == 0) return Kind::kRos1;
   return Kind::kNone;
 }
 
@@ -122,7 +124,8 @@ Bag::Bag(const std::string& path, const Ros2ReaderOptions& options) : path_(path
     }
     if (files.empty()) {  // no metadata.yaml (or no files listed): storage from the content
       for (const auto& e : fs::directory_iterator(path, ec)) {
-        if (e.is_regular_file(ec) && KindOf(e.path()) != Kind::kNone &&
+        const Kind kind = e.is_regular_file(ec) ? KindOf(e.path()) : Kind::kNone;
+        if ((kind == Kind::kMcap || kind == Kind::kSqlite) &&
             (e.path().extension() == ".mcap" || e.path().extension() == ".db3")) {
           files.push_back(e.path());
         }
@@ -140,16 +143,21 @@ Bag::Bag(const std::string& path, const Ros2ReaderOptions& options) : path_(path
 
   for (const auto& f : files) {
     const Kind kind = KindOf(f);
-    if (kind == Kind::kNone) throw Error(f.string() + ": neither an MCAP nor a SQLite3 file");
-    const std::string storage = kind == Kind::kMcap ? "mcap" : "sqlite3";
+    if (kind == Kind::kNone) {
+      throw Error(f.string() + ": neither an MCAP, a SQLite3 nor a ROS 1 bag file");
+    }
+    const std::string storage = kind == Kind::kMcap     ? "mcap"
+                                : kind == Kind::kSqlite ? "sqlite3"
+                                                        : "ros1";
     if (!storage_.empty() && storage != storage_) {
       throw Error(path + ": mixes MCAP and SQLite3 files");
     }
     storage_ = storage;
     const auto index = static_cast<std::uint32_t>(files_open_.size());
     files_.push_back(f.filename().string());
-    files_open_.push_back(kind == Kind::kMcap ? OpenMcapFile(f.string(), index, options)
-                                              : OpenSqliteFile(f.string(), index, options));
+    files_open_.push_back(kind == Kind::kMcap     ? OpenMcapFile(f.string(), index, options)
+                          : kind == Kind::kSqlite ? OpenSqliteFile(f.string(), index, options)
+                                                  : OpenRos1File(f.string(), index, options));
   }
 }
 
@@ -215,7 +223,16 @@ std::map<std::string, std::string> Bag::Metadata() {
   return all;
 }
 
+void RequireRos1Bag(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw Error(path + ": no such bag file");
+  if (KindOf(path) != Kind::kRos1) {
+    throw Error(path + ": not a readable ROS 1 bag (neither named .bag nor starting with #ROSBAG)");
+  }
+}
+
 void RequireCdr(const Bag& bag, const std::string& topic, const TopicDecl& decl) {
+  if (bag.storage() == "ros1") return;
   const auto it = bag.declared_serialization().find(topic);
   const std::string& format =
       it != bag.declared_serialization().end() ? it->second : decl.serialization;

@@ -1,10 +1,13 @@
-// zstd and lz4 (frame format) decompression for MCAP chunks and rosbag2 per-message compression.
+// zstd and lz4 (frame format) decompression for MCAP chunks and rosbag2 per-message compression;
+// bz2 and lz4 for ROS 1 bag chunks.
 
+#include <bzlib.h>
 #include <lz4frame.h>
 #include <zstd.h>
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 #include <memory>
 
 #include "storage.h"
@@ -74,6 +77,38 @@ void Lz4Decompress(const std::uint8_t* data, std::size_t size, std::size_t expec
   if (out_pos != expected) {
     throw Error("lz4: " + std::to_string(out_pos) + " bytes, expected " + std::to_string(expected));
   }
+}
+
+void Bz2Decompress(const std::uint8_t* data, std::size_t size, std::size_t expected,
+                   std::vector<std::uint8_t>* out) {
+  if (size > std::numeric_limits<unsigned int>::max()) throw Error("bz2: input too large");
+  bz_stream stream{};
+  if (BZ2_bzDecompressInit(&stream, 0, 0) != BZ_OK) throw Error("bz2: out of memory");
+  const std::unique_ptr<bz_stream, int (*)(bz_stream*)> end(&stream, &BZ2_bzDecompressEnd);
+  // bzlib's API takes non-const pointers but does not write the input.
+  stream.next_in = const_cast<char*>(reinterpret_cast<const char*>(data));
+  stream.avail_in = static_cast<unsigned int>(size);
+  // The output grows as it is produced (a small file cannot make it allocate its claimed size),
+  // up to one byte more than expected, to see a stream that is too long.
+  out->clear();
+  std::size_t produced = 0;
+  for (;;) {
+    if (produced == out->size()) {
+      if (out->size() > expected) throw Error("bz2: more bytes than the chunk's size");
+      out->resize(std::min(expected + 1, std::max<std::size_t>(1 << 16, 2 * out->size())));
+    }
+    const std::size_t room =
+        std::min<std::size_t>(out->size() - produced, std::numeric_limits<unsigned int>::max());
+    stream.next_out = reinterpret_cast<char*>(out->data() + produced);
+    stream.avail_out = static_cast<unsigned int>(room);
+    const int ret = BZ2_bzDecompress(&stream);
+    produced += room - stream.avail_out;
+    if (ret == BZ_STREAM_END) break;
+    if (ret != BZ_OK) throw Error("bz2: corrupt stream (code " + std::to_string(ret) + ")");
+    if (stream.avail_in == 0 && stream.avail_out > 0) throw Error("bz2: truncated stream");
+  }
+  if (produced > expected) throw Error("bz2: more bytes than the chunk's size");
+  out->resize(produced);
 }
 
 }  // namespace vinsm::ros2_detail

@@ -1,5 +1,7 @@
-// OpenRos2Dataset, ReadRos2Poses, ReadRos2BagInfo: the ROS 1 reader's behaviour
-// (rosbag_reader.cpp) over the storage layer of storage.h and the CDR decoders of cdr.h.
+// The one bag reader: OpenRos2Dataset / ReadRos2Poses (and, through ros1_reader.cpp,
+// OpenRosbagDataset / ReadRosbagPoses) over the storage layer of storage.h, with the message
+// decoders chosen by the bag's serialization: CDR (cdr.h) for ROS 2 bags, ROS 1 (ros1_msg.h) for
+// ROS 1 bags.
 
 #include <algorithm>
 #include <cmath>
@@ -14,6 +16,7 @@
 #include "vinsm/io/image_decode.h"
 #include "vinsm/io/stamp_match.h"
 #include "vinsm/io_ros2/cdr.h"
+#include "vinsm/io_ros2/ros1_msg.h"
 #include "vinsm/io_ros2/ros2_bag.h"
 
 namespace vinsm {
@@ -24,9 +27,58 @@ using ros2_detail::MessageRef;
 using ros2_detail::MessageView;
 using ros2_detail::TopicDecl;
 
-constexpr char kImuType[] = "sensor_msgs/msg/Imu";
-constexpr char kImageType[] = "sensor_msgs/msg/Image";
-constexpr char kCompressedType[] = "sensor_msgs/msg/CompressedImage";
+// Type names, type checks and decoders of one serialization: CDR (ROS 2) or ROS 1.
+class Codec {
+ public:
+  explicit Codec(const Bag& bag) : ros1_(bag.storage() == "ros1") {}
+  bool ros1() const { return ros1_; }
+
+  const char* imu() const { return ros1_ ? ros1::kImuType : "sensor_msgs/msg/Imu"; }
+  const char* image() const { return ros1_ ? ros1::kImageType : "sensor_msgs/msg/Image"; }
+  const char* compressed() const {
+    return ros1_ ? ros1::kCompressedImageType : "sensor_msgs/msg/CompressedImage";
+  }
+  const std::vector<std::string>& pose_types() const {
+    return ros1_ ? ros1::PoseTypes() : cdr::PoseTypes();
+  }
+  const char* pose_types_text() const {
+    return ros1_ ? "geometry_msgs/PoseStamped, PoseWithCovarianceStamped, TransformStamped or "
+                   "nav_msgs/Odometry"
+                 : "geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped, TransformStamped "
+                   "or nav_msgs/msg/Odometry";
+  }
+
+  /// ROS 2: the type in either spelling (cdr::SameType). ROS 1: the name and the md5sum of its
+  /// definition, as librosbag's MessageInstance::instantiate checks them.
+  bool Is(const TopicDecl& decl, const std::string& type) const {
+    return ros1_ ? decl.type == type && decl.md5sum == ros1::Md5Sum(type)
+                 : cdr::SameType(decl.type, type);
+  }
+  std::string Describe(const TopicDecl& decl) const {
+    return ros1_ ? decl.type + " (md5 " + decl.md5sum + ")" : decl.type;
+  }
+
+  /// The header of an image when indexing (ROS 1: the stamp only, as librosbag-based vinsm read
+  /// it; a frame_id damaged past it is a "bad_message" when the image is delivered).
+  cdr::Header IndexHeader(const std::uint8_t* data, std::size_t size) const {
+    return ros1_ ? ros1::DecodeStamp(data, size) : cdr::DecodeHeader(data, size);
+  }
+  cdr::ImuMsg Imu(const std::uint8_t* data, std::size_t size) const {
+    return ros1_ ? ros1::DecodeImu(data, size) : cdr::DecodeImu(data, size);
+  }
+  cdr::ImageMsg Image(const std::uint8_t* data, std::size_t size) const {
+    return ros1_ ? ros1::DecodeImage(data, size) : cdr::DecodeImage(data, size);
+  }
+  cdr::CompressedImageMsg CompressedImage(const std::uint8_t* data, std::size_t size) const {
+    return ros1_ ? ros1::DecodeCompressedImage(data, size) : cdr::DecodeCompressedImage(data, size);
+  }
+  cdr::PoseMsg Pose(const std::string& type, const std::uint8_t* data, std::size_t size) const {
+    return ros1_ ? ros1::DecodePose(type, data, size) : cdr::DecodePose(type, data, size);
+  }
+
+ private:
+  bool ros1_;
+};
 
 enum class Role { kImu, kImage, kImageRight, kDepth };
 
@@ -65,22 +117,35 @@ bool StampNs(const cdr::Stamp& s, std::int64_t* t_ns, std::string* why) {
   return true;
 }
 
-std::string DescribeTopics(const std::map<std::string, std::vector<TopicDecl>>& topics) {
-  if (topics.empty()) return "no topics";
+// For errors about absent topics: ROS 2 "a (T), b (T1|T2)" (declared types); ROS 1, as
+// librosbag-based vinsm said it, "a (T, N messages)". "no topics" for an empty bag.
+std::string DescribeTopics(Bag* bag, const Codec& codec) {
   std::string s;
-  for (const auto& [name, decls] : topics) {
-    if (!s.empty()) s += ", ";
-    s += name + " (";
-    for (std::size_t i = 0; i < decls.size(); ++i) s += (i ? "|" : "") + decls[i].type;
-    s += ")";
+  if (codec.ros1()) {
+    for (const BagTopicInfo& t : bag->Info().topics) {
+      s += (s.empty() ? "" : ", ") + t.name + " (" + t.type + ", " + std::to_string(t.count) +
+           " messages)";
+    }
+  } else {
+    for (const auto& [name, decls] : bag->Declared()) {
+      s += (s.empty() ? "" : ", ") + name + " (";
+      for (std::size_t i = 0; i < decls.size(); ++i) s += (i ? "|" : "") + decls[i].type;
+      s += ")";
+    }
   }
-  return s;
+  return s.empty() ? "no topics" : s;
 }
 
 class Ros2Source : public MeasurementSource {
  public:
-  Ros2Source(const std::string& path, const RigConfig& rig, const Ros2ReaderOptions& options)
-      : path_(path), rig_(rig), options_(options), bag_(path, options) {
+  Ros2Source(const std::string& path, const RigConfig& rig, const Ros2ReaderOptions& options,
+             const char* options_name)
+      : path_(path),
+        rig_(rig),
+        options_(options),
+        options_name_(options_name),
+        bag_(path, options),
+        codec_(bag_) {
     CheckOptions();
     AssignRoles();
     Index();
@@ -94,9 +159,9 @@ class Ros2Source : public MeasurementSource {
 
  private:
   void CheckOptions() const {
-    const auto check = [](double v, const char* name) {
+    const auto check = [&](double v, const char* name) {
       if (!std::isfinite(v) || v < 0.0) {
-        throw Error(std::string("Ros2ReaderOptions.") + name +
+        throw Error(std::string(options_name_) + "." + name +
                     ": expected a finite value >= 0, got " + std::to_string(v));
       }
     };
@@ -133,17 +198,18 @@ class Ros2Source : public MeasurementSource {
     }
   }
 
-  // Throws unless `decl` fits the role of `topic` and is CDR.
+  // Throws unless `decl` fits the role of `topic` and is CDR (ROS 2 bags).
   void CheckType(const std::string& topic, const TopicRole& role, const TopicDecl& decl) const {
     ros2_detail::RequireCdr(bag_, topic, decl);
-    const bool ok = role.role == Role::kImu ? cdr::SameType(decl.type, kImuType)
-                                            : cdr::SameType(decl.type, kImageType) ||
-                                                  cdr::SameType(decl.type, kCompressedType);
+    const bool ok = role.role == Role::kImu
+                        ? codec_.Is(decl, codec_.imu())
+                        : codec_.Is(decl, codec_.image()) || codec_.Is(decl, codec_.compressed());
     if (!ok) {
-      throw Error(path_ + ": topic '" + topic + "' (" + role.key + ") has type " + decl.type +
-                  ", expected " +
-                  (role.role == Role::kImu ? std::string(kImuType)
-                                           : std::string(kImageType) + " or " + kCompressedType));
+      throw Error(path_ + ": topic '" + topic + "' (" + role.key + ") has type " +
+                  codec_.Describe(decl) + ", expected " +
+                  (role.role == Role::kImu
+                       ? std::string(codec_.imu())
+                       : std::string(codec_.image()) + " or " + codec_.compressed()));
     }
   }
 
@@ -173,10 +239,10 @@ class Ros2Source : public MeasurementSource {
           cdr::Header header;
           try {
             if (role.role == Role::kImu) {
-              imu = cdr::DecodeImu(m.data, m.size);
+              imu = codec_.Imu(m.data, m.size);
               header = imu.header;
             } else {
-              header = cdr::DecodeHeader(m.data, m.size);
+              header = codec_.IndexHeader(m.data, m.size);
             }
           } catch (const Error& e) {
             diagnostics_.Warn("bad_message", at() + ": cannot read (" + e.what() + ")");
@@ -207,7 +273,7 @@ class Ros2Source : public MeasurementSource {
             imu_index_.push_back(index);
             return;
           }
-          const bool compressed = cdr::SameType(m.decl->type, kCompressedType);
+          const bool compressed = codec_.Is(*m.decl, codec_.compressed());
           auto& refs = role.role == Role::kImage
                            ? main_refs_[static_cast<std::size_t>(role.module)]
                            : partner_refs_[static_cast<std::size_t>(role.module)];
@@ -234,7 +300,7 @@ class Ros2Source : public MeasurementSource {
       std::string wanted;
       for (const auto& [topic, role] : roles_) wanted += (wanted.empty() ? "" : ", ") + topic;
       throw Error(path_ + ": none of the rig's topics (" + wanted + ") is in the bag; it has " +
-                  DescribeTopics(declared));
+                  DescribeTopics(&bag_, codec_));
     }
   }
 
@@ -329,10 +395,10 @@ class Ros2Source : public MeasurementSource {
     try {
       bag_.Read(ref.ref, &raw_);
       if (ref.compressed) {
-        const cdr::CompressedImageMsg m = cdr::DecodeCompressedImage(raw_.data(), raw_.size());
+        const cdr::CompressedImageMsg m = codec_.CompressedImage(raw_.data(), raw_.size());
         result = DecodeCompressedImage(m.format, m.data, m.size, target);
       } else {
-        const cdr::ImageMsg m = cdr::DecodeImage(raw_.data(), raw_.size());
+        const cdr::ImageMsg m = codec_.Image(raw_.data(), raw_.size());
         result = vinsm::DecodeImage(m.encoding, m.width, m.height, m.step, m.is_bigendian, m.data,
                                     m.size, target);
       }
@@ -363,7 +429,9 @@ class Ros2Source : public MeasurementSource {
   std::string path_;
   RigConfig rig_;
   Ros2ReaderOptions options_;
+  const char* options_name_;  // for errors: "Ros2ReaderOptions" or "RosbagReaderOptions"
   Bag bag_;
+  Codec codec_;
   std::map<std::string, TopicRole> roles_;
   std::vector<ImuSample> imu_;
   std::vector<std::uint32_t> imu_index_;
@@ -419,42 +487,17 @@ struct RawPose {
 
 }  // namespace
 
-bool IsRos2Bag(const std::string& path) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  const fs::path p(path);
-  if (fs::is_regular_file(p, ec)) return p.extension() == ".mcap" || p.extension() == ".db3";
-  if (!fs::is_directory(p, ec)) return false;
-  if (fs::exists(p / "metadata.yaml", ec)) {
-    std::ifstream in(p / "metadata.yaml");
-    std::string line;
-    while (std::getline(in, line)) {
-      if (line.rfind("rosbag2_bagfile_information:", 0) == 0) return true;
-    }
-  }
-  for (const auto& e : fs::directory_iterator(p, ec)) {
-    if (e.path().extension() == ".mcap" || e.path().extension() == ".db3") return true;
-  }
-  return false;
+namespace ros2_detail {
+
+std::unique_ptr<MeasurementSource> OpenBagSource(const std::string& path, const RigConfig& rig,
+                                                 const Ros2ReaderOptions& options,
+                                                 const char* options_name) {
+  return std::make_unique<Ros2Source>(path, rig, options, options_name);
 }
 
-BagInfo ReadRos2BagInfo(const std::string& path, const Ros2ReaderOptions& options) {
-  Bag bag(path, options);
-  return bag.Info();
-}
-
-std::unique_ptr<MeasurementSource> OpenRos2Dataset(const std::string& path, const RigConfig& rig,
-                                                   const Ros2ReaderOptions& options) {
-  return std::make_unique<Ros2Source>(path, rig, options);
-}
-
-std::map<std::string, std::string> ReadRos2BagMetadata(const std::string& path) {
+Trajectory ReadBagPoses(const std::string& path, const std::string& topic, Diagnostics* diag) {
   Bag bag(path, Ros2ReaderOptions{});
-  return bag.Metadata();
-}
-
-Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diagnostics* diag) {
-  Bag bag(path, Ros2ReaderOptions{});
+  const Codec codec(bag);
   const auto warn = [&](const char* kind, std::uint32_t index, std::int64_t t_ns,
                         const std::string& what) {
     if (diag == nullptr) return;
@@ -463,12 +506,11 @@ Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diag
   };
   const auto check = [&](const TopicDecl& d) {
     ros2_detail::RequireCdr(bag, topic, d);
-    const auto& types = cdr::PoseTypes();
+    const auto& types = codec.pose_types();
     if (std::none_of(types.begin(), types.end(),
-                     [&](const std::string& t) { return cdr::SameType(d.type, t); })) {
-      throw Error(path + ": topic '" + topic + "' has type " + d.type +
-                  ", expected geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped, "
-                  "TransformStamped or nav_msgs/msg/Odometry");
+                     [&](const std::string& t) { return codec.Is(d, t); })) {
+      throw Error(path + ": topic '" + topic + "' has type " + codec.Describe(d) + ", expected " +
+                  codec.pose_types_text());
     }
   };
   std::vector<RawPose> raw;
@@ -483,7 +525,7 @@ Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diag
         r.index = index++;
         cdr::PoseMsg pose;
         try {
-          pose = cdr::DecodePose(m.decl->type, m.data, m.size);
+          pose = codec.Pose(m.decl->type, m.data, m.size);
         } catch (const Error& e) {
           warn("bad_message", r.index, 0, std::string("cannot deserialize (") + e.what() + ")");
           return;
@@ -512,7 +554,7 @@ Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diag
   const auto it = declared.find(topic);
   if (it == declared.end()) {
     throw Error(path + ": topic '" + topic + "' is not in the bag; it has " +
-                DescribeTopics(declared));
+                DescribeTopics(&bag, codec));
   }
   for (const TopicDecl& d : it->second) check(d);
   std::stable_sort(raw.begin(), raw.end(),
@@ -529,6 +571,46 @@ Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diag
     trajectory.push_back({r.t, Pose3(r.q, r.p)});
   }
   return trajectory;
+}
+
+}  // namespace ros2_detail
+
+bool IsRos2Bag(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path p(path);
+  if (fs::is_regular_file(p, ec)) return p.extension() == ".mcap" || p.extension() == ".db3";
+  if (!fs::is_directory(p, ec)) return false;
+  if (fs::exists(p / "metadata.yaml", ec)) {
+    std::ifstream in(p / "metadata.yaml");
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.rfind("rosbag2_bagfile_information:", 0) == 0) return true;
+    }
+  }
+  for (const auto& e : fs::directory_iterator(p, ec)) {
+    if (e.path().extension() == ".mcap" || e.path().extension() == ".db3") return true;
+  }
+  return false;
+}
+
+BagInfo ReadRos2BagInfo(const std::string& path, const Ros2ReaderOptions& options) {
+  Bag bag(path, options);
+  return bag.Info();
+}
+
+std::unique_ptr<MeasurementSource> OpenRos2Dataset(const std::string& path, const RigConfig& rig,
+                                                   const Ros2ReaderOptions& options) {
+  return ros2_detail::OpenBagSource(path, rig, options, "Ros2ReaderOptions");
+}
+
+std::map<std::string, std::string> ReadRos2BagMetadata(const std::string& path) {
+  Bag bag(path, Ros2ReaderOptions{});
+  return bag.Metadata();
+}
+
+Trajectory ReadRos2Poses(const std::string& path, const std::string& topic, Diagnostics* diag) {
+  return ros2_detail::ReadBagPoses(path, topic, diag);
 }
 
 }  // namespace vinsm

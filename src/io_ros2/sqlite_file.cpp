@@ -229,7 +229,7 @@ class SqliteFile : public StorageFile {
         const unsigned char* t = sqlite3_column_text(stmt, col);
         return t == nullptr ? std::string() : std::string(reinterpret_cast<const char*>(t));
       };
-      topics_[sqlite3_column_int64(stmt, 0)] = Topic{text(1), TopicDecl{text(2), text(3)}};
+      topics_[sqlite3_column_int64(stmt, 0)] = Topic{text(1), TopicDecl{text(2), text(3), ""}};
     }
     sqlite3_finalize(stmt);
     return rc == SQLITE_DONE;

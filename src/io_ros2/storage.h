@@ -23,14 +23,15 @@ namespace vinsm::ros2_detail {
 struct MessageRef {
   static constexpr std::uint64_t kNoChunk = std::numeric_limits<std::uint64_t>::max();
   std::uint32_t file = 0;          ///< index into Bag::files()
-  std::uint64_t chunk = kNoChunk;  ///< MCAP: file offset of the chunk record holding it
-  std::uint64_t offset = 0;        ///< MCAP: record offset (in the chunk or file); SQLite: row id
+  std::uint64_t chunk = kNoChunk;  ///< MCAP / ROS 1: file offset of the chunk record holding it
+  std::uint64_t offset = 0;  ///< MCAP / ROS 1: record offset (in the chunk or file); SQLite: row id
 };
 
 /// A topic as a file declares it.
 struct TopicDecl {
   std::string type;
-  std::string serialization;  ///< "cdr" for ROS 2 messages
+  std::string serialization;  ///< "cdr" for ROS 2 messages, "ros1" in a ROS 1 bag
+  std::string md5sum;         ///< ROS 1: MD5 of the message definition; "" for ROS 2
 };
 
 /// A message met by Scan; the pointers are valid only during the callback.
@@ -76,6 +77,9 @@ std::unique_ptr<StorageFile> OpenMcapFile(const std::string& path, std::uint32_t
                                           const Ros2ReaderOptions& options);
 std::unique_ptr<StorageFile> OpenSqliteFile(const std::string& path, std::uint32_t index,
                                             const Ros2ReaderOptions& options);
+/// A ROS 1 bag (format 2.0, ros1_file.cpp); throws vinsm::Error "not a readable ROS 1 bag".
+std::unique_ptr<StorageFile> OpenRos1File(const std::string& path, std::uint32_t index,
+                                          const Ros2ReaderOptions& options);
 
 /// Decompresses a zstd frame (at most `limit` bytes out) into `out`; throws vinsm::Error.
 void ZstdDecompress(const std::uint8_t* data, std::size_t size, std::size_t limit,
@@ -83,16 +87,21 @@ void ZstdDecompress(const std::uint8_t* data, std::size_t size, std::size_t limi
 /// Decompresses an LZ4 frame that must give exactly `expected` bytes; throws vinsm::Error.
 void Lz4Decompress(const std::uint8_t* data, std::size_t size, std::size_t expected,
                    std::vector<std::uint8_t>* out);
+/// Decompresses a bzip2 stream giving at most `expected` bytes (the output grows as produced);
+/// throws vinsm::Error.
+void Bz2Decompress(const std::uint8_t* data, std::size_t size, std::size_t expected,
+                   std::vector<std::uint8_t>* out);
 /// True if `data` starts with the zstd frame magic 28 b5 2f fd.
 bool IsZstdFrame(const std::uint8_t* data, std::size_t size);
 
-/// A rosbag2 bag: folder with metadata.yaml and split files, folder of bare files, or one file.
+/// A rosbag2 bag: folder with metadata.yaml and split files, folder of bare files, or one file;
+/// or a ROS 1 .bag file (storage "ros1").
 class Bag {
  public:
   /// Throws vinsm::Error naming the path when it is neither a rosbag2 folder nor an .mcap / .db3.
   Bag(const std::string& path, const Ros2ReaderOptions& options);
   const std::string& path() const { return path_; }
-  const std::string& storage() const { return storage_; }  ///< "mcap" or "sqlite3"
+  const std::string& storage() const { return storage_; }  ///< "mcap", "sqlite3" or "ros1"
   const std::vector<std::string>& files() const { return files_; }
   StorageFile& file(std::uint32_t i) { return *files_open_[i]; }
   /// Topics, counts, times and compression of all files.
@@ -123,7 +132,20 @@ class Bag {
   std::map<std::string, std::string> declared_serialization_;
 };
 
-/// Throws vinsm::Error when `topic` is not CDR-serialized (per metadata.yaml, else per file).
+/// Throws vinsm::Error naming `path` unless it is a ROS 1 bag file (a .bag, or a file starting
+/// "#ROSBAG "), so that Bag opens it as one.
+void RequireRos1Bag(const std::string& path);
+
+/// The one bag source (ros2_reader.cpp) behind OpenRos2Dataset and OpenRosbagDataset; decoders
+/// chosen by the bag's storage. `options_name` names the options struct in errors.
+std::unique_ptr<MeasurementSource> OpenBagSource(const std::string& path, const RigConfig& rig,
+                                                 const Ros2ReaderOptions& options,
+                                                 const char* options_name);
+/// The pose reader behind ReadRos2Poses and ReadRosbagPoses.
+Trajectory ReadBagPoses(const std::string& path, const std::string& topic, Diagnostics* diag);
+
+/// Throws vinsm::Error when `topic` is not CDR-serialized (per metadata.yaml, else per file);
+/// a ROS 1 bag's topics are always ROS 1-serialized.
 void RequireCdr(const Bag& bag, const std::string& topic, const TopicDecl& decl);
 
 }  // namespace vinsm::ros2_detail

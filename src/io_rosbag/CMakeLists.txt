@@ -1,7 +1,8 @@
-# Optional ROS 1 bag reader/writer: target vinsm_rosbag (alias vinsm::rosbag). Added by the
-# top-level CMakeLists.txt only when rosbag and sensor_msgs are found. Its public headers
-# (include/vinsm/io_rosbag/) are ROS-free, so ROS is linked PRIVATE and its include directories
-# are SYSTEM (ROS headers do not compile clean under the project's warnings).
+# Optional ROS 1 bag writer (RosbagWriter, on librosbag): target vinsm_rosbag (alias
+# vinsm::rosbag). Added by the top-level CMakeLists.txt only when rosbag and sensor_msgs are found.
+# Reading .bag files needs no ROS: it is in the core library (src/io_ros2/ros1_file.cpp). Its
+# public header is ROS-free, so ROS is linked PRIVATE and its include directories are SYSTEM (ROS
+# headers do not compile clean under the project's warnings).
 find_package(geometry_msgs QUIET)
 find_package(nav_msgs QUIET)
 if(NOT geometry_msgs_FOUND OR NOT nav_msgs_FOUND)

@@ -15,10 +15,25 @@
 #include <std_msgs/String.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "bag_common.h"
 #include "vinsm/core/error.h"
 
 namespace vinsm {
+namespace {
+
+// ros::Time of t_ns; throws vinsm::Error (prefixed by `where`) outside [0, 2^32) s.
+ros::Time ToRosTime(std::int64_t t_ns, const std::string& where) {
+  constexpr std::int64_t kMaxNs = (std::int64_t{1} << 32) * 1000000000;
+  if (t_ns < 0 || t_ns >= kMaxNs) {
+    throw Error(where + ": time " + std::to_string(t_ns) +
+                " ns is outside ROS time's range [0, 2^32) s");
+  }
+  ros::Time t;
+  t.sec = static_cast<std::uint32_t>(t_ns / 1000000000);
+  t.nsec = static_cast<std::uint32_t>(t_ns % 1000000000);
+  return t;
+}
+
+}  // namespace
 
 struct RosbagWriter::Impl {
   std::string path;
@@ -38,14 +53,14 @@ struct RosbagWriter::Impl {
              std_msgs::Header* header) {
     if (!open) throw Error(path + ": write after Close()");
     header->seq = seq[topic]++;
-    header->stamp = rosbag_detail::ToRosTime(t_ns, Where(topic));
+    header->stamp = ToRosTime(t_ns, Where(topic));
     header->frame_id = frame_id;
   }
 
   template <class Msg>
   void Write(const std::string& topic, const Msg& msg, std::optional<std::int64_t> receive_t_ns) {
     const ros::Time receive =
-        receive_t_ns ? rosbag_detail::ToRosTime(*receive_t_ns, Where(topic)) : msg.header.stamp;
+        receive_t_ns ? ToRosTime(*receive_t_ns, Where(topic)) : msg.header.stamp;
     if (!any || receive < first) first = receive;
     any = true;
     try {

@@ -21,11 +21,13 @@
 #include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/Imu.h>
+#include <std_msgs/String.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "test_data.h"
 #include "vinsm/core/error.h"
+#include "vinsm/io_ros2/ros1_msg.h"
 #include "vinsm/io_rosbag/rosbag_reader.h"
 #include "vinsm/io_rosbag/rosbag_writer.h"
 
@@ -860,6 +862,28 @@ TEST(RosbagInfo, MetadataAndCompressionRoundTrip) {
     EXPECT_EQ(info.start_ns, 5000000000);
     EXPECT_EQ(info.end_ns, 5000000000);  // entries are stamped at the bag's start
   }
+}
+
+// The ROS-free reader checks connections against fixed type names and md5sums: they must be
+// this ROS installation's.
+template <class Msg>
+void ExpectSameAsRos(const std::string& type) {
+  SCOPED_TRACE(type);
+  EXPECT_EQ(type, ros::message_traits::DataType<Msg>::value());
+  EXPECT_STREQ(ros1::Md5Sum(type), ros::message_traits::MD5Sum<Msg>::value());
+}
+
+TEST(RosbagReader, Md5SumsOfTheRosFreeReaderAreRos1s) {
+  ExpectSameAsRos<sensor_msgs::Imu>(ros1::kImuType);
+  ExpectSameAsRos<sensor_msgs::Image>(ros1::kImageType);
+  ExpectSameAsRos<sensor_msgs::CompressedImage>(ros1::kCompressedImageType);
+  ExpectSameAsRos<std_msgs::String>(ros1::kStringType);
+  const auto& poses = ros1::PoseTypes();
+  ASSERT_EQ(poses.size(), 4u);
+  ExpectSameAsRos<geometry_msgs::PoseStamped>(poses[0]);
+  ExpectSameAsRos<geometry_msgs::PoseWithCovarianceStamped>(poses[1]);
+  ExpectSameAsRos<geometry_msgs::TransformStamped>(poses[2]);
+  ExpectSameAsRos<nav_msgs::Odometry>(poses[3]);
 }
 
 }  // namespace

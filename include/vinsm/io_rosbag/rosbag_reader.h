@@ -12,8 +12,12 @@
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
 
-// ROS 1 bag input (target vinsm_rosbag). These headers are ROS-free: only the implementation
-// includes ROS headers, so users of vinsm::rosbag need no ROS include paths.
+// ROS 1 bag input (format 2.0: uncompressed, bz2 and lz4 chunks), part of the core library and
+// read without ROS or librosbag (src/io_ros2/ros1_file.cpp: librosbag crashes on malformed
+// files). Damage is a vinsm::Error naming the file and byte offset, or a counted "damaged_file"
+// warning (a record whose lengths run past the end of the file ends the reading of the file; a
+// chunk that cannot be decompressed or parsed, or an index record pointing outside its chunk, is
+// skipped). The writer (rosbag_writer.h) still needs ROS (target vinsm_rosbag).
 
 namespace vinsm {
 
@@ -45,6 +49,9 @@ struct RosbagReaderOptions {
   /// RGB-D colour and depth images are paired by nearest header stamp within this (0.02 s, as
   /// TUM RGB-D's associate.py, since many RGB-D drivers stamp depth and colour separately).
   double depth_tolerance_s = 0.02;
+  /// Largest decompressed chunk accepted [bytes]: a chunk header claiming more is damage (its
+  /// chunk is skipped), so a malformed file cannot make the reader allocate more.
+  std::size_t max_chunk_bytes = std::size_t{1} << 30;
 };
 
 /// Streams a ROS 1 bag with the rig's topics: rig.imu.topic (sensor_msgs/Imu) and, per module,
@@ -59,15 +66,19 @@ struct RosbagReaderOptions {
 /// one-to-one by nearest stamp. Images stay in the bag: Next() reads and decodes only the frame
 /// it delivers, so memory grows with the message count, not with the image data.
 ///
+/// Messages are indexed in file order (rosbag's order for bags recorded by ROS). Damage of the
+/// file is warned "damaged_file" (see above).
+///
 /// Skipped with counted warnings naming bag, topic and 0-based message index on that topic
-/// (kinds): NaN/inf IMU values ("non_finite"); a second message with the same stamp on a topic
-/// ("duplicate_stamp"); frames without stereo / depth partner ("unmatched_stereo" /
-/// "unmatched_depth"); messages that cannot be deserialized ("bad_message"); images that fail to
-/// decode ("unknown_encoding", "wrong_image_type", "bad_image_size", "corrupt_image", found in
-/// Next()); images whose size differs from the rig intrinsics, or depth whose size differs from
-/// its colour image ("wrong_image_size", in Next()). A rig topic absent from the bag is warned
-/// "missing_topic". All warnings are in the source's diagnostics(). SizeHint() is the number of
-/// indexed items (an upper bound when images fail to decode later).
+/// (kinds): header stamp nsec >= 1e9 ("bad_stamp"); NaN/inf IMU values ("non_finite"); a second
+/// message with the same stamp on a topic ("duplicate_stamp"); frames without stereo / depth
+/// partner ("unmatched_stereo" / "unmatched_depth"); messages that cannot be deserialized
+/// ("bad_message"); images that fail to decode ("unknown_encoding", "wrong_image_type",
+/// "bad_image_size", "corrupt_image", found in Next()); images whose size differs from the rig
+/// intrinsics, or depth whose size differs from its colour image ("wrong_image_size", in
+/// Next()). A rig topic absent from the bag is warned "missing_topic". All warnings are in the
+/// source's diagnostics(). SizeHint() is the number of indexed items (an upper bound when images
+/// fail to decode later).
 ///
 /// Throws vinsm::Error naming the path when the file is missing or not a bag, when a module lacks
 /// a topic its type needs, when two rig roles share a topic, when a rig topic carries another
