@@ -29,8 +29,7 @@ enum Op : std::uint8_t {
   kBagHeader = 0x03,
   kIndexData = 0x04,
   kChunk = 0x05,
-  kChunkInfo = 0x06,
-  kConnection = 0x07,
+  kConnection = 0x07,  // chunk info records (0x06) repeat what the index records say: not read
 };
 
 std::uint32_t Le32(const std::uint8_t* p) {

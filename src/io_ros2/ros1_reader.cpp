@@ -10,7 +10,8 @@ namespace {
 
 using ros2_detail::Bag;
 
-Ros2ReaderOptions Storage(std::size_t max_chunk_bytes = Ros2ReaderOptions{}.max_chunk_bytes) {
+// The storage options of a ROS 1 bag (only the chunk bound applies to it).
+Ros2ReaderOptions BagOptions(std::size_t max_chunk_bytes = Ros2ReaderOptions{}.max_chunk_bytes) {
   Ros2ReaderOptions o;
   o.max_chunk_bytes = max_chunk_bytes;
   return o;
@@ -29,13 +30,13 @@ std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path) {
 
 BagInfo ReadRosbagInfo(const std::string& bag_path) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Bag bag(bag_path, Storage());
+  Bag bag(bag_path, BagOptions());
   return bag.Info();
 }
 
 std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_path) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Bag bag(bag_path, Storage());
+  Bag bag(bag_path, BagOptions());
   return bag.Metadata();
 }
 
@@ -43,7 +44,7 @@ std::unique_ptr<MeasurementSource> OpenRosbagDataset(const std::string& bag_path
                                                      const RigConfig& rig,
                                                      const RosbagReaderOptions& options) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Ros2ReaderOptions o = Storage(options.max_chunk_bytes);
+  Ros2ReaderOptions o = BagOptions(options.max_chunk_bytes);
   o.colour = options.colour;
   o.stereo_tolerance_s = options.stereo_tolerance_s;
   o.depth_tolerance_s = options.depth_tolerance_s;
