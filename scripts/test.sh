@@ -18,7 +18,8 @@
 #   VINSM_TSAN_DIR [build-tsan]  VINSM_JOBS [nproc]
 #   VINSM_STAGES [readme-order release asan fuzz tsan]  stages to run, in this order
 #   VINSM_README_ORDER_DIR [build-readme-order]  scratch folder of the readme-order check
-#   VINSM_ASAN_EXCLUDE [see below]  ctest -E regex of tests too long for the sanitizer stage
+#   VINSM_ASAN_EXCLUDE [from scripts/asan_exclude.txt]  ctest -E regex of the tests the asan
+#                      stage leaves out ('^$' runs every test)
 #   VINSM_FUZZ_SECONDS [30]  run time of each fuzz target
 #   VINSM_TSAN_TARGETS [auto]  targets built for the tsan stage; auto: every vinsm_add_test()
 #                      target named (as T or T_TESTS) on a tests/*/CMakeLists.txt line that also
@@ -34,11 +35,16 @@ jobs=${VINSM_JOBS:-$(nproc)}
 stages=${VINSM_STAGES:-readme-order release asan fuzz tsan}
 readme_order_dir=${VINSM_README_ORDER_DIR:-build-readme-order}
 fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
-# Two end-to-end runs are left out (153 s and 67 s under ASan, docs/RELIABILITY.md): the 32 s
-# three-camera CI flight, whose first 24 s the two camera-loss tests fly under ASan (and the
-# whole flight with the monocular camera), and the CLI test that runs a flight twice, whose
-# runs the other RunCli tests make once each.
-asan_exclude=${VINSM_ASAN_EXCLUDE:-'^(VioEndToEnd\.CiFlightMeetsAteBoundThatImuOnlyMisses|RunCli\.TwoRunsWriteIdenticalFiles)$'}
+# The asan stage leaves out the long end-to-end flights listed in scripts/asan_exclude.txt (each
+# with the shorter test that runs its code under ASan): ^(name|...)($| ), dots escaped (ctest
+# names a parameterized test "NAME  # GetParam() = N").
+asan_exclude_default() {
+  local names
+  names=$(sed -e 's/#.*//' -e 's/[[:space:]]//g' -e '/^$/d' -e 's/\./\\./g' scripts/asan_exclude.txt |
+    paste -sd '|')
+  echo "^(${names})(\$| )"
+}
+asan_exclude=${VINSM_ASAN_EXCLUDE:-$(asan_exclude_default)}
 
 # ---- phase timing -------------------------------------------------------------------------------
 summary=()
@@ -133,16 +139,33 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # ProbeResults) is a heap-buffer-overflow report. Restoring the assumption keeps both sides on
 # one allocator; it holds on glibc x86-64 without AVX alignment (EIGEN_MAX_ALIGN_BYTES 16).
 asan_eigen="-DEIGEN_MALLOC_ALREADY_ALIGNED=1"
+asan_flags="-fno-sanitize-recover=all -fno-sanitize-address-use-after-scope"
+asan_tests() {  # every test but those excluded; a listed name that no test has fails the stage
+  local listed found
+  if [[ -z ${VINSM_ASAN_EXCLUDE:-} ]]; then
+    listed=$(sed -e 's/#.*//' -e '/^[[:space:]]*$/d' scripts/asan_exclude.txt | wc -l)
+    found=$(ctest --test-dir "$asan_dir" -N -R "$asan_exclude" | sed -n 's/^Total Tests: //p')
+    if [[ $found != "$listed" ]]; then
+      echo "scripts/asan_exclude.txt lists $listed tests but ${found:-0} are registered:" \
+        "a listed test was renamed or removed"
+      return 1
+    fi
+  fi
+  run_ctest "$asan_dir" --output-on-failure -j "$jobs" -E "$asan_exclude"
+}
 if has_stage asan; then
   # -O2 -g1: line tables are all a report's stack needs; full -g and -O1 made the build and
-  # the Eigen-heavy tests several times slower.
+  # the Eigen-heavy tests several times slower. No use-after-scope checks: together with UBSan
+  # they made GCC 3.5x slower on Eigen-heavy files (src/config/importers.cpp 40 s -> 11.6 s,
+  # docs/RELIABILITY.md) and the tests about 2x slower; heap, stack-overflow, leak and UB
+  # checks stay.
   phase asan-configure vinsm_configure "$asan_dir" CMAKE_BUILD_TYPE=RelWithDebInfo \
     CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
-    CMAKE_CXX_FLAGS="-fno-sanitize-recover=all -Wno-maybe-uninitialized $asan_eigen" \
+    CMAKE_CXX_FLAGS="$asan_flags -Wno-maybe-uninitialized $asan_eigen" \
     VINSM_SANITIZE=address,undefined VINSM_WERROR=OFF VINSM_BUILD_TESTS=ON \
     VINSM_BUILD_BENCHMARKS=OFF VINSM_WITH_ROS=OFF VINSM_FUZZ=OFF
   phase asan-build cmake --build "$asan_dir" -j "$jobs"
-  phase asan-tests run_ctest "$asan_dir" --output-on-failure -j "$jobs" -E "$asan_exclude"
+  phase asan-tests asan_tests
 fi
 
 # ---- fuzz: libFuzzer targets, bounded time each ---------------------------------------------
@@ -209,9 +232,10 @@ if has_stage tsan; then
   if [[ -z ${tsan_targets// /} ]]; then
     note tsan "skipped: no test is labelled tsan"
   else
+    # -g1: line tables are all a report needs (10 % faster to build than -g).
     export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp}
     phase tsan-configure vinsm_configure "$tsan_dir" CMAKE_BUILD_TYPE=RelWithDebInfo \
-      CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" CMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
+      CMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" CMAKE_CXX_FLAGS="-Wno-maybe-uninitialized" \
       VINSM_SANITIZE=thread VINSM_WERROR=OFF VINSM_BUILD_TESTS=ON VINSM_BUILD_BENCHMARKS=OFF \
       VINSM_WITH_ROS=ON VINSM_FUZZ=OFF
     # shellcheck disable=SC2086  # one word per target
