@@ -3,6 +3,7 @@
 #include <cstring>
 #include <utility>
 
+#include "message_layout.h"
 #include "vinsm/core/error.h"
 
 namespace vinsm::cdr {
@@ -57,10 +58,10 @@ class Reader {
     pos_ += n;
   }
 
-  void Skip(std::size_t count, std::size_t each, const char* field) {
-    Align(each);
-    Need(count * each, field);
-    pos_ += count * each;
+  void SkipDoubles(std::size_t count, const char* field) {
+    Align(sizeof(double));
+    Need(count * sizeof(double), field);
+    pos_ += count * sizeof(double);
   }
 
   Header ReadHeader() {
@@ -69,19 +70,6 @@ class Reader {
     h.stamp.nanosec = Get<std::uint32_t>("header.stamp.nanosec");
     h.frame_id = String("header.frame_id");
     return h;
-  }
-
-  Eigen::Vector3d Vector3(const char* field) {
-    const double x = Get<double>(field);
-    const double y = Get<double>(field);
-    return Eigen::Vector3d(x, y, Get<double>(field));
-  }
-
-  // geometry_msgs/Quaternion is x, y, z, w.
-  Eigen::Quaterniond Quaternion(const char* field) {
-    const Eigen::Vector3d xyz = Vector3(field);
-    const double w = Get<double>(field);
-    return Eigen::Quaterniond(w, xyz.x(), xyz.y(), xyz.z());
   }
 
  private:
@@ -187,59 +175,34 @@ Header DecodeHeader(const std::uint8_t* data, std::size_t size) {
 
 ImuMsg DecodeImu(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  ImuMsg m;
-  m.header = r.ReadHeader();
-  m.orientation = r.Quaternion("orientation");
-  r.Skip(9, 8, "orientation_covariance");
-  m.angular_velocity = r.Vector3("angular_velocity");
-  r.Skip(9, 8, "angular_velocity_covariance");
-  m.linear_acceleration = r.Vector3("linear_acceleration");
-  r.Skip(9, 8, "linear_acceleration_covariance");
-  return m;
+  return msg_layout::ReadImu(r);
 }
 
 ImageMsg DecodeImage(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  ImageMsg m;
-  m.header = r.ReadHeader();
-  m.height = r.Get<std::uint32_t>("height");
-  m.width = r.Get<std::uint32_t>("width");
-  m.encoding = r.String("encoding");
-  m.is_bigendian = r.Get<std::uint8_t>("is_bigendian") != 0;
-  m.step = r.Get<std::uint32_t>("step");
-  r.Bytes("data", &m.data, &m.size);
-  return m;
+  return msg_layout::ReadImage(r);
 }
 
 CompressedImageMsg DecodeCompressedImage(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  CompressedImageMsg m;
-  m.header = r.ReadHeader();
-  m.format = r.String("format");
-  r.Bytes("data", &m.data, &m.size);
-  return m;
+  return msg_layout::ReadCompressedImage(r);
 }
 
 PoseMsg DecodePose(const std::string& type, const std::uint8_t* data, std::size_t size) {
-  Reader r(data, size);
-  PoseMsg m;
-  m.header = r.ReadHeader();
+  using msg_layout::PoseLayout;
+  PoseLayout layout;
   if (TypeIs(type, "geometry_msgs", "PoseStamped") ||
       TypeIs(type, "geometry_msgs", "PoseWithCovarianceStamped")) {
-    m.position = r.Vector3("pose.position");
-    m.orientation = r.Quaternion("pose.orientation");
+    layout = PoseLayout::kPose;
   } else if (TypeIs(type, "nav_msgs", "Odometry")) {
-    r.String("child_frame_id");
-    m.position = r.Vector3("pose.pose.position");
-    m.orientation = r.Quaternion("pose.pose.orientation");
+    layout = PoseLayout::kOdometry;
   } else if (TypeIs(type, "geometry_msgs", "TransformStamped")) {
-    r.String("child_frame_id");
-    m.position = r.Vector3("transform.translation");
-    m.orientation = r.Quaternion("transform.rotation");
+    layout = PoseLayout::kTransform;
   } else {
     throw Error("CDR: " + type + " is not a pose type");
   }
-  return m;
+  Reader r(data, size);
+  return msg_layout::ReadPose(r, layout);
 }
 
 void EncodeImu(const ImuMsg& m, std::vector<std::uint8_t>* out) {

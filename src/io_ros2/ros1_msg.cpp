@@ -3,6 +3,7 @@
 #include <cstring>
 #include <limits>
 
+#include "message_layout.h"
 #include "vinsm/core/error.h"
 
 namespace vinsm::ros1 {
@@ -38,9 +39,9 @@ class Reader {
     pos_ += n;
   }
 
-  void Skip(std::size_t n, const char* field) {
-    Need(n, field);
-    pos_ += n;
+  void SkipDoubles(std::size_t count, const char* field) {
+    Need(count * sizeof(double), field);
+    pos_ += count * sizeof(double);
   }
 
   cdr::Header ReadHeader() {
@@ -59,19 +60,6 @@ class Reader {
     h.stamp.sec = static_cast<std::int32_t>(sec);
     h.stamp.nanosec = Get<std::uint32_t>("header.stamp.nsec");
     return h;
-  }
-
-  Eigen::Vector3d Vector3(const char* field) {
-    const double x = Get<double>(field);
-    const double y = Get<double>(field);
-    return Eigen::Vector3d(x, y, Get<double>(field));
-  }
-
-  // geometry_msgs/Quaternion is x, y, z, w.
-  Eigen::Quaterniond Quaternion(const char* field) {
-    const Eigen::Vector3d xyz = Vector3(field);
-    const double w = Get<double>(field);
-    return Eigen::Quaterniond(w, xyz.x(), xyz.y(), xyz.z());
   }
 
  private:
@@ -122,58 +110,33 @@ cdr::Header DecodeStamp(const std::uint8_t* data, std::size_t size) {
 
 cdr::ImuMsg DecodeImu(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  cdr::ImuMsg m;
-  m.header = r.ReadHeader();
-  m.orientation = r.Quaternion("orientation");
-  r.Skip(9 * 8, "orientation_covariance");
-  m.angular_velocity = r.Vector3("angular_velocity");
-  r.Skip(9 * 8, "angular_velocity_covariance");
-  m.linear_acceleration = r.Vector3("linear_acceleration");
-  r.Skip(9 * 8, "linear_acceleration_covariance");
-  return m;
+  return msg_layout::ReadImu(r);
 }
 
 cdr::ImageMsg DecodeImage(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  cdr::ImageMsg m;
-  m.header = r.ReadHeader();
-  m.height = r.Get<std::uint32_t>("height");
-  m.width = r.Get<std::uint32_t>("width");
-  m.encoding = r.String("encoding");
-  m.is_bigendian = r.Get<std::uint8_t>("is_bigendian") != 0;
-  m.step = r.Get<std::uint32_t>("step");
-  r.Bytes("data", &m.data, &m.size);
-  return m;
+  return msg_layout::ReadImage(r);
 }
 
 cdr::CompressedImageMsg DecodeCompressedImage(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  cdr::CompressedImageMsg m;
-  m.header = r.ReadHeader();
-  m.format = r.String("format");
-  r.Bytes("data", &m.data, &m.size);
-  return m;
+  return msg_layout::ReadCompressedImage(r);
 }
 
 cdr::PoseMsg DecodePose(const std::string& type, const std::uint8_t* data, std::size_t size) {
-  Reader r(data, size);
-  cdr::PoseMsg m;
-  m.header = r.ReadHeader();
+  using msg_layout::PoseLayout;
+  PoseLayout layout;
   if (type == "geometry_msgs/PoseStamped" || type == "geometry_msgs/PoseWithCovarianceStamped") {
-    m.position = r.Vector3("pose.position");
-    m.orientation = r.Quaternion("pose.orientation");
+    layout = PoseLayout::kPose;
   } else if (type == "nav_msgs/Odometry") {
-    r.String("child_frame_id");
-    m.position = r.Vector3("pose.pose.position");
-    m.orientation = r.Quaternion("pose.pose.orientation");
+    layout = PoseLayout::kOdometry;
   } else if (type == "geometry_msgs/TransformStamped") {
-    r.String("child_frame_id");
-    m.position = r.Vector3("transform.translation");
-    m.orientation = r.Quaternion("transform.rotation");
+    layout = PoseLayout::kTransform;
   } else {
     throw Error("ROS 1: " + type + " is not a pose type");
   }
-  return m;
+  Reader r(data, size);
+  return msg_layout::ReadPose(r, layout);
 }
 
 std::string DecodeString(const std::uint8_t* data, std::size_t size) {
