@@ -131,7 +131,15 @@ TEST_F(Realtime, EveryMeasurementAccountedForAndAccuracyCloseToSequential) {
               << " dropped for overload (front end + back end)\n";
   }
   ASSERT_GE(r.backend.initializations, 1);
-  ASSERT_GT(r.states.size(), 20u);
+  // How many frames become states depends on the machine's speed, as the accuracy below does:
+  // Release keeps up with most frames; ThreadSanitizer runs 5-15x slower and drops most for
+  // overload (counted above), and gave 14-20 states on the 2-core CI machine.
+#ifndef __SANITIZE_THREAD__
+  constexpr std::size_t kMinStates = 20;
+#else
+  constexpr std::size_t kMinStates = 5;
+#endif
+  ASSERT_GT(r.states.size(), kMinStates);
 
   // One IMU-rate output per IMU sample from the first one after an estimate was available:
   // the outputs are exactly the tail of the IMU stream, no sample skipped or repeated.
