@@ -216,14 +216,20 @@ std::pair<int, int> ProblemSize(backend::EstimatorState& s) {
   return {blocks, rows};
 }
 
-void WindowSolve(benchmark::State& state, Recordings* recordings, std::size_t workload,
-                 const std::string& solver) {
+// The recorded window of `workload` with `solver`, or null after marking the benchmark skipped
+// with the reason its setup failed.
+const RecordedWindow* RecordedOrSkip(benchmark::State& state, Recordings* recordings,
+                                     std::size_t workload, const std::string& solver) {
   std::string skip;
   const RecordedWindow* rec = recordings->Get(workload, solver, &skip);
-  if (!rec) {
-    state.SkipWithError(skip.c_str());
-    return;
-  }
+  if (!rec) state.SkipWithError(skip.c_str());
+  return rec;
+}
+
+void WindowSolve(benchmark::State& state, Recordings* recordings, std::size_t workload,
+                 const std::string& solver) {
+  const RecordedWindow* rec = RecordedOrSkip(state, recordings, workload, solver);
+  if (!rec) return;
   backend::Estimator& estimator = *rec->estimator;
   backend::EstimatorState& s = backend::EstimatorInternals::State(estimator);
   backend::ProblemBuilder& builder = backend::EstimatorInternals::Builder(estimator);
@@ -248,12 +254,8 @@ void WindowSolve(benchmark::State& state, Recordings* recordings, std::size_t wo
 
 void Marginalization(benchmark::State& state, Recordings* recordings, std::size_t workload,
                      const std::string& solver) {
-  std::string skip;
-  const RecordedWindow* rec = recordings->Get(workload, solver, &skip);
-  if (!rec) {
-    state.SkipWithError(skip.c_str());
-    return;
-  }
+  const RecordedWindow* rec = RecordedOrSkip(state, recordings, workload, solver);
+  if (!rec) return;
   backend::Estimator& estimator = *rec->estimator;
   backend::EstimatorState& s = backend::EstimatorInternals::State(estimator);
   rec->after_solve->Restore(&s);
