@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "test_data.h"
+#include "test_errors.h"
 #include "vinsm/core/error.h"
 #include "vinsm/io_ros2/ros1_msg.h"
 #include "vinsm/io_rosbag/rosbag_reader.h"
@@ -210,14 +211,7 @@ bool Warned(const Diagnostics& d, const std::string& kind, const std::vector<std
   return false;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "<no vinsm::Error>";
-}
+using testing::ErrorOf;
 
 TEST(Ros1Bag, HandWrittenBagStreamsImuImagesAndPoses) {
   const std::vector<Msg> msgs = SoundMessages();

@@ -26,6 +26,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "test_data.h"
+#include "test_errors.h"
 #include "vinsm/core/error.h"
 #include "vinsm/io_ros2/ros1_msg.h"
 #include "vinsm/io_rosbag/rosbag_reader.h"
@@ -517,14 +518,7 @@ TEST(RosbagReader, AbsentRigTopicsAreWarnedAndTheRestStreams) {
   EXPECT_EQ(CountContaining(d, "/rgbd/depth/image_raw", "modules[1].depth_topic"), 1u);
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "<no vinsm::Error>";
-}
+using testing::ErrorOf;
 
 bool Has(const std::string& s, const std::string& part) {
   return s.find(part) != std::string::npos;
