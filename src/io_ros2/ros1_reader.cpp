@@ -6,18 +6,8 @@
 #include "vinsm/io_rosbag/rosbag_reader.h"
 
 namespace vinsm {
-namespace {
 
 using ros2_detail::Bag;
-
-// The storage options of a ROS 1 bag (only the chunk bound applies to it).
-Ros2ReaderOptions BagOptions(std::size_t max_chunk_bytes = Ros2ReaderOptions{}.max_chunk_bytes) {
-  Ros2ReaderOptions o;
-  o.max_chunk_bytes = max_chunk_bytes;
-  return o;
-}
-
-}  // namespace
 
 std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path) {
   const BagInfo info = ReadRosbagInfo(bag_path);
@@ -30,13 +20,13 @@ std::vector<RosbagTopic> ListRosbagTopics(const std::string& bag_path) {
 
 BagInfo ReadRosbagInfo(const std::string& bag_path) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Bag bag(bag_path, BagOptions());
+  Bag bag(bag_path, Ros2ReaderOptions{});
   return bag.Info();
 }
 
 std::map<std::string, std::string> ReadRosbagMetadata(const std::string& bag_path) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Bag bag(bag_path, BagOptions());
+  Bag bag(bag_path, Ros2ReaderOptions{});
   return bag.Metadata();
 }
 
@@ -44,7 +34,8 @@ std::unique_ptr<MeasurementSource> OpenRosbagDataset(const std::string& bag_path
                                                      const RigConfig& rig,
                                                      const RosbagReaderOptions& options) {
   ros2_detail::RequireRos1Bag(bag_path);
-  Ros2ReaderOptions o = BagOptions(options.max_chunk_bytes);
+  Ros2ReaderOptions o;
+  o.max_chunk_bytes = options.max_chunk_bytes;
   o.colour = options.colour;
   o.stereo_tolerance_s = options.stereo_tolerance_s;
   o.depth_tolerance_s = options.depth_tolerance_s;
