@@ -38,13 +38,10 @@ fuzz_seconds=${VINSM_FUZZ_SECONDS:-30}
 # The asan stage leaves out the long end-to-end flights listed in scripts/asan_exclude.txt (each
 # with the shorter test that runs its code under ASan): ^(name|...)($| ), dots escaped (ctest
 # names a parameterized test "NAME  # GetParam() = N").
-asan_exclude_default() {
-  local names
-  names=$(sed -e 's/#.*//' -e 's/[[:space:]]//g' -e '/^$/d' -e 's/\./\\./g' scripts/asan_exclude.txt |
-    paste -sd '|')
-  echo "^(${names})(\$| )"
+asan_excluded_names() {  # one test name a line, comments and blank lines dropped
+  sed -e 's/#.*//' -e 's/[[:space:]]//g' -e '/^$/d' scripts/asan_exclude.txt
 }
-asan_exclude=${VINSM_ASAN_EXCLUDE:-$(asan_exclude_default)}
+asan_exclude=${VINSM_ASAN_EXCLUDE:-"^($(asan_excluded_names | sed 's/\./\\./g' | paste -sd '|'))(\$| )"}
 
 # ---- phase timing -------------------------------------------------------------------------------
 summary=()
@@ -143,7 +140,7 @@ asan_flags="-fno-sanitize-recover=all -fno-sanitize-address-use-after-scope"
 asan_tests() {  # every test but those excluded; a listed name that no test has fails the stage
   local listed found
   if [[ -z ${VINSM_ASAN_EXCLUDE:-} ]]; then
-    listed=$(sed -e 's/#.*//' -e '/^[[:space:]]*$/d' scripts/asan_exclude.txt | wc -l)
+    listed=$(asan_excluded_names | wc -l)
     found=$(ctest --test-dir "$asan_dir" -N -R "$asan_exclude" | sed -n 's/^Total Tests: //p')
     if [[ $found != "$listed" ]]; then
       echo "scripts/asan_exclude.txt lists $listed tests but ${found:-0} are registered:" \
