@@ -26,6 +26,9 @@ find_package(Ceres 2.1 REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs video calib3d features2d)
 find_package(yaml-cpp REQUIRED)
 find_package(fmt REQUIRED)
+# The compiled spdlog (Debian's libspdlog.so): its header-only form costs ~5 CPU-s per logging
+# translation unit in every build (docs/RELIABILITY.md, "CI time").
+find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 
 # Warnings apply to project targets only (not to third-party headers, included as SYSTEM).
@@ -48,7 +51,7 @@ target_include_directories(vinsm PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(vinsm
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} Ceres::ceres yaml-cpp fmt::fmt Threads::Threads
-  PRIVATE $<BUILD_INTERFACE:vinsm_warnings>)
+  PRIVATE spdlog::spdlog $<BUILD_INTERFACE:vinsm_warnings>)
 target_include_directories(vinsm SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 set_target_properties(vinsm PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

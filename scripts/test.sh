@@ -166,27 +166,45 @@ if has_stage asan; then
 fi
 
 # ---- fuzz: libFuzzer targets, bounded time each ---------------------------------------------
+# One target per core at a time: each still runs its full fuzz_seconds on a core of its own, and
+# the stage takes ceil(targets / jobs) * fuzz_seconds instead of targets * fuzz_seconds.
+fuzz_one() {
+  local target=$1 bin="$fuzz_dir/bin" dict=()
+  # The seed corpus in the repo is read only; new inputs go to a scratch corpus in the build.
+  mkdir -p "$fuzz_dir/work/$target"
+  [[ -f fuzz/dict/$target.dict ]] && dict=(-dict="fuzz/dict/$target.dict")
+  "$bin/$target" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
+    -print_final_stats=1 "${dict[@]}" -artifact_prefix="$fuzz_dir/artifacts/$target-" \
+    "$fuzz_dir/work/$target" "fuzz/corpus/$target" > "$fuzz_dir/$target.log" 2>&1
+}
 run_fuzzers() {
-  local bin="$fuzz_dir/bin" failed=0 target dict ran=0
+  local bin="$fuzz_dir/bin" failed=0 target ran=0 running=0
+  local -a targets=()
   mkdir -p "$fuzz_dir/artifacts"
   for target in $(cd fuzz/corpus && ls); do
     if [[ ! -x $bin/$target ]]; then  # a corpus without its target in fuzz/CMakeLists.txt
       echo "-- $target: not built in this configuration, skipped"
       continue
     fi
-    ran=$((ran + 1))
-    # The seed corpus in the repo is read only; new inputs go to a scratch corpus in the build.
-    mkdir -p "$fuzz_dir/work/$target"
-    dict=()
-    [[ -f fuzz/dict/$target.dict ]] && dict=(-dict="fuzz/dict/$target.dict")
+    targets+=("$target")
     echo "-- $target: ${fuzz_seconds} s"
-    if ! "$bin/$target" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=2048 \
-        -print_final_stats=1 "${dict[@]}" -artifact_prefix="$fuzz_dir/artifacts/$target-" \
-        "$fuzz_dir/work/$target" "fuzz/corpus/$target" > "$fuzz_dir/$target.log" 2>&1; then
+    rm -f "$fuzz_dir/$target.ok"
+    (fuzz_one "$target" && touch "$fuzz_dir/$target.ok") &
+    running=$((running + 1))
+    if ((running >= jobs)); then
+      wait -n || true
+      running=$((running - 1))
+    fi
+  done
+  wait
+  for target in "${targets[@]}"; do
+    ran=$((ran + 1))
+    if [[ ! -f $fuzz_dir/$target.ok ]]; then
       tail -n 60 "$fuzz_dir/$target.log"
       echo "-- $target FAILED: reproduce with $bin/$target $fuzz_dir/artifacts/$target-*"
       failed=1
     fi
+    echo "-- $target:"
     grep -E '^(Done|stat::number_of_executed_units)' "$fuzz_dir/$target.log" || true
   done
   echo "==== test.sh: $ran fuzz targets ran"
