@@ -12,7 +12,11 @@
 #   BUILD [build]         a Release build with bench_soak (VINSM_BUILD_BENCHMARKS)
 #   DURATION [600]        flight length, s
 #   SAMPLE_S [10]         sampling period, s of sensor time
-#   MODES ["stream run"]  bench_soak modes to run (see bench/bench_soak.cpp)
+#   MODES ["stream run"]  bench_soak modes to run (see bench/bench_soak.cpp), and `node`:
+#                         vinsm_node on a private roscore fed by `rosbag play` of the flight's bag
+#                         (ROS 1; node RSS sampled every SAMPLE_S s of wall time, both odometry
+#                         topics recorded and evaluated), files node.csv, summary_node.txt
+#   PLAY_RATE [1]         node mode: `rosbag play -r`
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${WORK:-../soak-work}
@@ -64,13 +68,78 @@ if [[ -f $data/soak_flight.yaml ]] && cmp -s "$scenario" "$data/soak_flight.yaml
   [[ $(cat "$data/duration" 2> /dev/null) == "$duration" ]]; then
   echo "soak: reusing $data"
 else
-  rm -rf "$data"
-  "$build/bin/vinsm" sim --scenario "$scenario" --out "$data" --duration "$duration" --threads 2
+  rm -rf "$data" "$data.bag"
+  "$build/bin/vinsm" sim --scenario "$scenario" --out "$data" --duration "$duration" --threads 2 \
+    --bag "$data.bag"
   cp "$scenario" "$data/soak_flight.yaml"
   echo "$duration" > "$data/duration"
 fi
+# node: vinsm_node as a robot runs it. Each process gets its own session so that stopping it
+# stops its children (roscore starts rosmaster and rosout).
+node_soak() {
+  local node=$build/lib/vinsm_ros/vinsm_node rate=${PLAY_RATE:-1} ros=$work/ros port
+  [[ -x $node ]] || { echo "soak.sh: $node not built (VINSM_WITH_ROS)" >&2; return 2; }
+  command -v roscore > /dev/null || { echo "soak.sh: roscore not on PATH" >&2; return 2; }
+  rm -rf "$ros" && mkdir -p "$ros"
+  port=$((11400 + RANDOM % 500))
+  export ROS_MASTER_URI=http://localhost:$port ROS_HOME=$ros ROS_LOG_DIR=$ros/log
+  local pids=()
+  stop_all() {
+    local p
+    for p in "${pids[@]}"; do kill -INT -- "-$p" 2> /dev/null || true; done
+    sleep 3
+    for p in "${pids[@]}"; do kill -KILL -- "-$p" 2> /dev/null || true; done
+  }
+  trap stop_all EXIT
+  setsid roscore -p "$port" > "$ros/roscore.log" 2>&1 &
+  pids+=($!)
+  for _ in $(seq 50); do rosparam list > /dev/null 2>&1 && break; sleep 0.2; done
+  setsid "$node" _rig:="$data/rig.yaml" _config:="$data/estimator.yaml" __name:=vinsm_node \
+    > "$work/node.log" 2>&1 &
+  local node_pid=$!
+  pids+=("$node_pid")
+  setsid rosbag record -O "$work/node_odometry.bag" /vinsm_node/odometry \
+    /vinsm_node/imu_odometry > "$ros/record.log" 2>&1 &
+  local record_pid=$!
+  pids+=("$record_pid")
+  sleep 3
+  setsid rosbag play -q -r "$rate" "$data.bag" > "$ros/play.log" 2>&1 &
+  local play_pid=$!
+  local start=$SECONDS
+  echo "wall_s,rss_mb" > "$work/node.csv"
+  while kill -0 "$play_pid" 2> /dev/null; do
+    awk -v t=$((SECONDS - start)) '/^VmRSS:/ { printf "%d,%.1f\n", t, $2 / 1024 }' \
+      "/proc/$node_pid/status" >> "$work/node.csv" || true
+    sleep "$sample_s"
+  done
+  sleep 3  # the node's last outputs reach the recorder
+  kill -INT -- "-$node_pid" "-$record_pid" 2> /dev/null || true
+  wait "$node_pid" "$record_pid" 2> /dev/null || true
+  stop_all
+  trap - EXIT
+  {
+    echo "node soak: rosbag play -r $rate of $data.bag, wall $((SECONDS - start)) s"
+    awk -F, -v r="$rate" 'NR > 1 { t[NR] = $1; m[NR] = $2; n = NR }
+      NR > 1 && !at2 && $1 * r >= 120 { at2 = $2; t2 = $1 * r }
+      END { if (!at2) { at2 = m[2]; t2 = t[2] * r }
+            printf "node RSS at %.0f s of flight %.1f MB, at %.0f s %.1f MB (%+.1f %%)\n",
+                   t2, at2, t[n] * r, m[n], 100 * (m[n] - at2) / at2 }' "$work/node.csv"
+    grep -E "module .*frames to the back end|dropped|queue|overload" "$work/node.log" | tail -n 20
+    for topic in odometry imu_odometry; do
+      echo "ATE (posyaw) /vinsm_node/$topic:"
+      "$build/bin/vinsm" eval --gt "$data/mav0/state_groundtruth_estimate0/data.csv" \
+        --est "$work/node_odometry.bag:/vinsm_node/$topic" --align posyaw 2>&1 |
+        grep -iE "ape|rmse|max|poses" | head -n 4
+    done
+  } | tee "$work/summary_node.txt"
+}
+
 # stream: the stages with outputs consumed (the memory criterion); run: RunVio, which keeps them.
 for mode in ${MODES:-stream run}; do
+  if [[ $mode == node ]]; then
+    node_soak
+    continue
+  fi
   /usr/bin/time -v "$build/bin/bench_soak" "$mode" "$data" "$work/soak_$mode.csv" "$sample_s" \
     2> "$work/time_$mode.txt" | tee "$work/summary_$mode.txt"
   grep -E 'Maximum resident|Elapsed|User time|System time' "$work/time_$mode.txt"
