@@ -434,6 +434,32 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
     json.Double(rt->max_release_late_ms);
     json.Key("imu_thread_scheduling");
     json.String(rt->imu_thread_priority_granted ? "SCHED_FIFO" : "normal");
+    json.Key("imu_rate");  // what the IMU-rate output did with the estimates
+    json.BeginObject(true);
+    json.Key("rebased");
+    json.Int(static_cast<std::int64_t>(rt->imu_rate.rebased));
+    json.Key("stale_estimates");
+    json.Int(static_cast<std::int64_t>(rt->imu_rate.stale_estimates));
+    json.Key("max_estimate_lag_s");
+    json.Double(rt->imu_rate.max_estimate_lag_s);
+    json.EndObject();
+    json.Key("queues");  // every bounded queue between stages: bound, high-water mark, drops
+    json.BeginObject();
+    for (const auto& [name, queue] : {std::pair{"read_ahead", &rt->read_ahead},
+                                      {"imu_output", &rt->imu_output},
+                                      {"backend_imu", &rt->backend_imu},
+                                      {"backend_frames", &rt->backend_frames}}) {
+      json.Key(name);
+      json.BeginObject(true);
+      json.Key("capacity");
+      json.Int(static_cast<std::int64_t>(queue->capacity));
+      json.Key("high_water");
+      json.Int(static_cast<std::int64_t>(queue->high_water));
+      json.Key("dropped");
+      json.Int(static_cast<std::int64_t>(queue->dropped));
+      json.EndObject();
+    }
+    json.EndObject();
   }
   json.Key("initializations");
   json.Int(r.backend.initializations);
@@ -667,6 +693,20 @@ int RunRun(const RunArgs& args) {
       std::cout << fmt::format("{:<10} dropped for overload: {} front end, {} back end\n",
                                result.modules[i].id, rt.modules[i].dropped_overload_frontend,
                                rt.modules[i].dropped_overload_backend);
+    }
+    // IMU is never dropped silently: a dropped sample is a hole in the back end's input or a
+    // missing IMU-rate row (docs/REALTIME.md, "What is dropped, and counted").
+    if (rt.backend_imu.dropped > 0 || rt.imu_output.dropped > 0) {
+      std::cerr << fmt::format(
+          "warning: IMU samples dropped for overload: {} before the back end (queue of {}), {} "
+          "before the IMU-rate output (queue of {})\n",
+          rt.backend_imu.dropped, rt.backend_imu.capacity, rt.imu_output.dropped,
+          rt.imu_output.capacity);
+    }
+    if (rt.imu_rate.stale_estimates > 0) {
+      std::cerr << fmt::format(
+          "warning: {} estimate(s) older than the IMU-rate output's kept samples were skipped\n",
+          rt.imu_rate.stale_estimates);
     }
   }
   PrintWarnings(verbosity, {&source->diagnostics(), &tracks_diag, &result.input}, solver_counts);

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
-#include <limits>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -26,9 +25,6 @@ namespace vinsm {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-// The IMU-propagation queue never drops: every sample gets its output row.
-constexpr std::size_t kUnbounded = std::numeric_limits<std::size_t>::max();
 
 double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
@@ -125,7 +121,9 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   std::vector<int> frames_released(num_modules, 0);
 
   BoundedQueue<Measurement> read_ahead(realtime.read_ahead);
-  BoundedQueue<ReleasedImu> propagation_in(kUnbounded);
+  // Drop oldest when full (imu_output_capacity): the propagation thread takes microseconds per
+  // sample at SCHED_FIFO, so only a stalled thread fills it; each drop is a missing row, counted.
+  BoundedQueue<ReleasedImu> propagation_in(realtime.imu_output_capacity);
   FirstError error;
   std::vector<TimedOutput> outputs;
 
@@ -217,6 +215,11 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   error.RethrowIfAny();
 
   rt.modules = pipeline.RealtimeCounts();
+  rt.read_ahead = {read_ahead.capacity(), read_ahead.HighWater(), read_ahead.Dropped()};
+  rt.imu_output = {propagation_in.capacity(), propagation_in.HighWater(), propagation_in.Dropped()};
+  rt.backend_imu = pipeline.BackendImuQueue();
+  rt.backend_frames = pipeline.BackendFrameQueue();
+  rt.imu_rate = pipeline.imu_rate_counts();
   for (int m = 0; m < num_modules; ++m) rt.modules[m].frames_released = frames_released[m];
   out.run = pipeline.TakeResult();
   // Busy intervals (one thread, chronological) against release times (chronological).

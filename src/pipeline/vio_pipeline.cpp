@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <limits>
 #include <string>
+#include <thread>
 #include <utility>
 
 #include <opencv2/core/utility.hpp>
@@ -15,9 +17,6 @@ namespace vinsm {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-// IMU queues never drop: the back end needs every sample.
-constexpr std::size_t kUnbounded = std::numeric_limits<std::size_t>::max();
 
 std::vector<int> AllOrGiven(const RigConfig& rig, const std::vector<int>& cameras) {
   if (!cameras.empty()) return cameras;
@@ -36,6 +35,11 @@ EstimatorConfig ValidatedConfig(FrontendKind kind, const EstimatorConfig& config
   if (kind == FrontendKind::kParallelImages && realtime.max_deferred_solves < 0) {
     throw Error("real-time pipeline: max_deferred_solves must be >= 0, got " +
                 std::to_string(realtime.max_deferred_solves));
+  }
+  if (kind == FrontendKind::kParallelImages &&
+      !(realtime.test_backend_delay_s >= 0.0 && std::isfinite(realtime.test_backend_delay_s))) {
+    throw Error("real-time pipeline: test_backend_delay_s must be a finite number >= 0 (s), got " +
+                std::to_string(realtime.test_backend_delay_s));
   }
   return out;
 }
@@ -81,8 +85,14 @@ const ImuState* ImuRateOutput::Add(const ImuSample& sample) {
   recent_.push_back(sample);
   if (recent_.size() > kRecentSamples) recent_.pop_front();
   if (next_ && next_->t_ns <= sample.t_ns) {
-    propagator_.Rebase(next_->state, next_->t_ns, recent_);
-    propagating_ = true;
+    if (propagator_.Rebase(next_->state, next_->t_ns, recent_)) {
+      propagating_ = true;
+      ++counts_.rebased;
+      counts_.max_estimate_lag_s =
+          std::max(counts_.max_estimate_lag_s, NsToSec(sample.t_ns - next_->t_ns));
+    } else {
+      ++counts_.stale_estimates;
+    }
     next_.reset();
   }
   if (!propagating_) return nullptr;
@@ -100,14 +110,13 @@ VioPipeline::VioPipeline(const RigConfig& dataset_rig, const EstimatorConfig& co
       estimator_(selection_.rig(), config_),
       imu_rate_(GravityW(dataset_rig.imu.gravity_magnitude)),
       backend_frames_(realtime.backend_queue_capacity),
-      backend_imu_(kUnbounded) {
-  const int num_modules = static_cast<int>(rig().modules.size());
+      backend_imu_(realtime.backend_imu_capacity),
+      dropped_backend_(selection_.rig().modules.size()),
+      to_backend_(selection_.rig().modules.size()) {
   // The back end's initialization uses OpenCV too: one thread in the deterministic mode.
   if (config_.sequential) cv::setNumThreads(1);
   result_.rig = rig();
   for (const ModuleCalib& m : rig().modules) result_.modules.push_back({m.id});
-  dropped_backend_.assign(num_modules, 0);
-  to_backend_.assign(num_modules, 0);
   for (const ModuleCalib& m : rig().modules) t_d_.push_back(m.t_d);
   estimator_.SetOutputCallback([this](const backend::FrameEstimate& e) {
     if (options_.keep_rows) {
@@ -191,6 +200,9 @@ void VioPipeline::SubmitImage(CameraFrame frame) {
   parallel_->Submit(std::move(frame));
 }
 
+// Drop oldest when full (RealtimeOptions::backend_imu_capacity): blocking would stall the
+// feeder and with it the IMU-rate output; the hole is counted and the estimator restarts across
+// it when it is longer than backend.imu_gap_restart_s.
 void VioPipeline::SubmitImu(const ImuSample& sample) { backend_imu_.PushOrDropOldest(sample); }
 
 void VioPipeline::CloseInput() {
@@ -261,6 +273,9 @@ void VioPipeline::RunBackend() {
     const Clock::time_point begin = Clock::now();
     BackendFrame(tf->measurement, tf->decision,
                  defer ? backend::WindowSolve::kDeferred : backend::WindowSolve::kNow);
+    if (realtime_.test_backend_delay_s > 0.0) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(realtime_.test_backend_delay_s));
+    }
     busy_.push_back({begin, Clock::now()});
     ++to_backend_[module];
   }
@@ -278,10 +293,18 @@ std::vector<ModuleRealtimeStats> VioPipeline::RealtimeCounts() const {
       parallel_ ? parallel_->DroppedForOverload() : std::vector<std::size_t>(out.size(), 0);
   for (std::size_t m = 0; m < out.size(); ++m) {
     out[m].dropped_overload_frontend = static_cast<int>(dropped[m]);
-    out[m].dropped_overload_backend = dropped_backend_[m];
-    out[m].frames_to_backend = to_backend_[m];
+    out[m].dropped_overload_backend = dropped_backend_[m].load();
+    out[m].frames_to_backend = to_backend_[m].load();
   }
   return out;
+}
+
+QueueStats VioPipeline::BackendImuQueue() const {
+  return {backend_imu_.capacity(), backend_imu_.HighWater(), backend_imu_.Dropped()};
+}
+
+QueueStats VioPipeline::BackendFrameQueue() const {
+  return {backend_frames_.capacity(), backend_frames_.HighWater(), backend_frames_.Dropped()};
 }
 
 // ---- IMU-rate side -----------------------------------------------------------------------------

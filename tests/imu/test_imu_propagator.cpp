@@ -42,5 +42,27 @@ TEST(ImuPropagator, TracksGroundTruthAndAgreesWithPreintegration) {
   EXPECT_EQ((prop.State().p - before.p).norm(), 0.0);
 }
 
+// Rebase interpolates the measurement at the state time between two kept samples; a state
+// time before the first kept sample has no left neighbour (the samples after it are gone), so
+// Rebase refuses it instead of integrating the hole in one step.
+TEST(ImuPropagator, RebaseRefusesAStateOlderThanTheFirstSample) {
+  const SmoothTrajectory traj;
+  const auto samples = traj.Samples(SecToNs(2.0), SecToNs(4.0), SecToNs(0.0025));
+  ImuPropagator prop;
+  const double t_state = 2.5013;  // between two samples
+  ASSERT_TRUE(prop.Rebase(traj.State(t_state), SecToNs(t_state), samples));
+  EXPECT_EQ(prop.TimeNs(), samples.back().t_ns);
+  EXPECT_LT((prop.State().p - traj.Position(4.0)).norm(), 1e-3);
+
+  const ImuState before = prop.State();
+  EXPECT_FALSE(prop.Rebase(traj.State(1.0), SecToNs(1.0), samples));  // before the first
+  EXPECT_FALSE(prop.Rebase(traj.State(4.5), SecToNs(4.5), samples));  // after the last
+  EXPECT_EQ((prop.State().p - before.p).norm(), 0.0);
+  EXPECT_EQ(prop.TimeNs(), samples.back().t_ns);
+  // A state exactly at the first sample needs no interpolation.
+  ASSERT_TRUE(prop.Rebase(traj.State(2.0), SecToNs(2.0), samples));
+  EXPECT_LT((prop.State().p - traj.Position(4.0)).norm(), 1e-3);
+}
+
 }  // namespace
 }  // namespace vinsm

@@ -1,4 +1,5 @@
 vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp test_vio_end_to_end.cpp
+               test_imu_rate_output.cpp
                test_run_cli.cpp test_tracks_run.cpp)
 add_dependencies(test_pipeline vinsm_cli)
 

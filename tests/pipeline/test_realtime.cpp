@@ -21,6 +21,7 @@
 #include "vinsm/io/trajectory.h"
 #include "vinsm/pipeline/bounded_queue.h"
 #include "vinsm/pipeline/realtime_runner.h"
+#include "vinsm/pipeline/vio_pipeline.h"
 #include "vinsm/pipeline/vio_runner.h"
 #include "vinsm/sim/scenario.h"
 #include "vinsm/sim/simulator.h"
@@ -56,7 +57,9 @@ TEST(BoundedQueue, DropOldestHandsBackWhatItDropped) {
   ASSERT_TRUE(evicted);
   EXPECT_EQ(*evicted, 1);
   EXPECT_EQ(q.Dropped(), 1u);
+  EXPECT_EQ(q.HighWater(), 2u);
   EXPECT_EQ(*q.Pop(), 2);
+  EXPECT_EQ(q.HighWater(), 2u);  // the most it held, not its size
   q.Shutdown();
   EXPECT_FALSE(q.PushOrDropOldest(4, &evicted));
   EXPECT_EQ(*q.Pop(), 3);  // drained after shutdown
@@ -153,6 +156,23 @@ TEST_F(Realtime, EveryMeasurementAccountedForAndAccuracyCloseToSequential) {
   EXPECT_LT(r.imu_rate.front().t - NsToSec(r.states.front().t_ns), 0.5);
   EXPECT_EQ(imu_callbacks, r.imu_rate.size());
   EXPECT_TRUE(callbacks_off_caller);
+
+  // Every queue stayed within its bound; no IMU sample was dropped on either path, and every
+  // estimate the IMU-rate output received was re-based (none older than the kept samples).
+  for (const QueueStats* q :
+       {&rt.read_ahead, &rt.imu_output, &rt.backend_imu, &rt.backend_frames}) {
+    EXPECT_GT(q->high_water, 0u);
+    EXPECT_LE(q->high_water, q->capacity);
+  }
+  EXPECT_EQ(rt.imu_output.dropped, 0u);
+  EXPECT_EQ(rt.backend_imu.dropped, 0u);
+  int dropped_backend = 0;
+  for (const ModuleRealtimeStats& o : rt.modules) dropped_backend += o.dropped_overload_backend;
+  EXPECT_EQ(rt.backend_frames.dropped, static_cast<std::size_t>(dropped_backend));
+  EXPECT_EQ(rt.imu_rate.stale_estimates, 0u);
+  EXPECT_GE(rt.imu_rate.rebased, 1u);
+  EXPECT_LT(rt.imu_rate.max_estimate_lag_s,
+            NsToSec(imu[ImuRateOutput::kRecentSamples].t_ns - imu[0].t_ns));
 
   // The IMU-rate path does not wait for the optimizer: samples released during a solve are
   // answered before that solve ends. (A path that took a lock held during solves would answer

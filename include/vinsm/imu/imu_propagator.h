@@ -30,15 +30,17 @@ class ImuPropagator {
   /// `recent` is a time-ordered container of ImuSample (the measurement at t_ns is
   /// interpolated between its neighbours). This is how the IMU-rate output takes a new estimate
   /// that is older than the newest sample. Returns false, changing nothing, when no sample of
-  /// `recent` reaches t_ns.
+  /// `recent` reaches t_ns, or when t_ns precedes the first sample: the samples between t_ns and
+  /// the first are gone, and one midpoint step across the hole would integrate all its motion
+  /// with two samples (metres of error after a hole of seconds).
   template <typename Samples>
   bool Rebase(const ImuState& state, std::int64_t t_ns, const Samples& recent) {
     const auto after = std::find_if(recent.begin(), recent.end(),
                                     [&](const ImuSample& s) { return s.t_ns >= t_ns; });
     if (after == recent.end()) return false;
+    if (after->t_ns > t_ns && after == recent.begin()) return false;
     ImuSample at = *after;
-    if (after != recent.begin() && after->t_ns > t_ns)
-      at = InterpolateImu(*std::prev(after), *after, t_ns);
+    if (after->t_ns > t_ns) at = InterpolateImu(*std::prev(after), *after, t_ns);
     at.t_ns = t_ns;
     Reset(state, at);
     for (auto it = after; it != recent.end(); ++it) Propagate(*it);

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -9,7 +10,8 @@
 namespace vinsm {
 
 /// A bounded multi-producer multi-consumer queue joining two pipeline stages. It can be shut
-/// down (waking all waiters) and counts what it dropped.
+/// down (waking all waiters), counts what it dropped and keeps its high-water mark (the most
+/// items it held: how close overload came to the bound).
 ///
 /// `Push` blocks while full (back-pressure, used in sequential-equivalent offline runs);
 /// `PushOrDropOldest` never blocks (real-time paths: the stale item is discarded and counted).
@@ -27,6 +29,7 @@ class BoundedQueue {
       not_full_.wait(lock, [&] { return shutdown_ || items_.size() < capacity_; });
       if (shutdown_) return false;
       items_.push_back(std::move(item));
+      high_water_ = std::max(high_water_, items_.size());
     }
     not_empty_.notify_one();
     return true;
@@ -45,6 +48,7 @@ class BoundedQueue {
         ++dropped_;
       }
       items_.push_back(std::move(item));
+      high_water_ = std::max(high_water_, items_.size());
     }
     not_empty_.notify_one();
     return true;
@@ -95,6 +99,10 @@ class BoundedQueue {
     std::lock_guard<std::mutex> lock(mutex_);
     return dropped_;
   }
+  std::size_t HighWater() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return high_water_;
+  }
   std::size_t capacity() const { return capacity_; }
 
  private:
@@ -104,6 +112,7 @@ class BoundedQueue {
   std::condition_variable not_full_;
   std::deque<T> items_;
   std::size_t dropped_ = 0;
+  std::size_t high_water_ = 0;
   bool shutdown_ = false;
 };
 

@@ -26,7 +26,15 @@ struct RealtimeOptions {
   /// The back end takes a frame once IMU samples up to stamp + t_d + margin have been added
   /// (t_d: the estimator's current value), so the estimator never has to hold it back.
   double imu_margin_s = 0.005;
-  /// Measurements read (and images decoded) ahead of their release time.
+  /// IMU samples that may wait for the back end (samples; 8192 = 5 s at 400 Hz played 4x).
+  /// Full: the oldest is dropped and counted (QueueStats::dropped, a warning); the estimator
+  /// sees the hole and restarts across one longer than backend.imu_gap_restart_s.
+  std::size_t backend_imu_capacity = 8192;
+  /// IMU samples that may wait for the IMU-propagation thread (samples); full: the oldest is
+  /// dropped and counted, and that sample gets no IMU-rate row.
+  std::size_t imu_output_capacity = 8192;
+  /// Measurements read (and images decoded) ahead of their release time (the reader blocks
+  /// when full: nothing is dropped).
   std::size_t read_ahead = 64;
   /// SCHED_FIFO priority of the player and the IMU-propagation thread (0: normal scheduling).
   /// On a loaded machine the IMU-rate latency depends on it; without the privilege the
@@ -35,6 +43,29 @@ struct RealtimeOptions {
   /// Called on the IMU-propagation thread with every IMU-rate state (time on the IMU clock);
   /// it runs inside the measured latency, so it must be quick.
   std::function<void(std::int64_t t_ns, const ImuState&)> imu_output;
+  /// Test / benchmark option, 0 in production: wall time (s) the back end sleeps after each
+  /// frame, inside its busy interval, to play a computer slower than the sensors
+  /// (docs/REALTIME.md, "Overload").
+  double test_backend_delay_s = 0.0;
+};
+
+/// One bounded queue between two stages: its bound, the most items it held and what it
+/// dropped (its policy is documented where it is declared).
+struct QueueStats {
+  std::size_t capacity = 0;
+  std::size_t high_water = 0;
+  std::size_t dropped = 0;
+};
+
+/// What the IMU-rate output did with the estimates it was given (docs/REALTIME.md, "What is
+/// dropped, and counted").
+struct ImuRateCounts {
+  std::size_t rebased = 0;  ///< estimates the output moved to
+  /// Estimates older than the oldest kept sample: they cannot be re-based (the samples after
+  /// them are gone), so they are skipped and the output goes on from the previous estimate.
+  std::size_t stale_estimates = 0;
+  /// Largest age of a re-based estimate: newest sample time - estimate time (s, IMU clock).
+  double max_estimate_lag_s = 0.0;
 };
 
 /// Nearest-rank percentiles of a latency sample, milliseconds.
@@ -71,6 +102,11 @@ struct RealtimeStats {
   double backend_busy_s = 0.0;  ///< wall time spent in them
   double max_release_late_ms = 0.0;  ///< worst delay of the player behind the sensor schedule
   bool imu_thread_priority_granted = false;  ///< both threads ran with imu_thread_priority
+  QueueStats read_ahead;                     ///< reader -> player (blocking: never drops)
+  QueueStats imu_output;                     ///< player -> IMU propagation (drop oldest)
+  QueueStats backend_imu;                    ///< player -> back end, IMU (drop oldest)
+  QueueStats backend_frames;  ///< front ends -> back end (drop oldest: dropped_overload_backend)
+  ImuRateCounts imu_rate;
 };
 
 struct RealtimeRunResult {

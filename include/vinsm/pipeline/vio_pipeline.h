@@ -59,11 +59,13 @@ class EstimateSlot {
 /// ImuPropagator through the samples that followed it. An estimate is older than the newest
 /// sample (its frame waited for the front end and the solve), so the output keeps the recent
 /// samples, a bounded buffer, and re-bases through them at the first sample that reaches the
-/// estimate's time. One thread.
+/// estimate's time. An estimate older than every kept sample is skipped and counted
+/// (ImuRateCounts::stale_estimates), never integrated across the missing samples. One thread.
 class ImuRateOutput {
  public:
-  /// Samples kept for re-basing: an estimate lags the newest sample by the front-end and
-  /// back-end latency (and, in the node, the reorder delay), far less than this at any rate.
+  /// Samples kept for re-basing (5 s at 400 Hz): an estimate lags the newest sample by the
+  /// front-end and back-end latency (and, in the node, the reorder delay), which the bounded
+  /// back-end queue and deferred solves keep far below this (RealtimeStats::imu_rate).
   static constexpr std::size_t kRecentSamples = 2000;
 
   explicit ImuRateOutput(const Eigen::Vector3d& gravity_w) : propagator_(gravity_w) {}
@@ -72,12 +74,14 @@ class ImuRateOutput {
   /// The state at `sample`, or null before the first estimate or for a sample not after the
   /// newest one (ignored).
   const ImuState* Add(const ImuSample& sample);
+  const ImuRateCounts& counts() const { return counts_; }
 
  private:
   std::deque<ImuSample> recent_;
   ImuPropagator propagator_;
   std::optional<backend::FrameEstimate> next_;
   bool propagating_ = false;
+  ImuRateCounts counts_;
 };
 
 /// How a pipeline runs its front ends.
@@ -147,8 +151,14 @@ class VioPipeline {
   void SetBackendFrameTap(std::function<void(const TrackedFrame&)> tap) {
     backend_tap_ = std::move(tap);
   }
-  /// Per-module counts of the concurrent stages (frames_released is the feeder's).
+  /// Per-module counts of the concurrent stages (frames_released is the feeder's). Any thread,
+  /// also while running.
   std::vector<ModuleRealtimeStats> RealtimeCounts() const;
+  /// The back end's IMU and frame queues. Any thread, also while running.
+  QueueStats BackendImuQueue() const;
+  QueueStats BackendFrameQueue() const;
+  /// The IMU-rate output's counts; the IMU-rate thread, or after it stopped.
+  const ImuRateCounts& imu_rate_counts() const { return imu_rate_.counts(); }
   /// Back-end busy intervals, chronological; read after RunBackend returned.
   const std::vector<BusyInterval>& busy() const { return busy_; }
 
@@ -190,10 +200,12 @@ class VioPipeline {
   // Concurrent queues and counts.
   BoundedQueue<TrackedFrame> backend_frames_;
   BoundedQueue<ImuSample> backend_imu_;
-  std::vector<int> dropped_backend_;  // under the coordinator mutex (front-end sink)
-  std::vector<int> to_backend_;       // back-end thread
-  std::vector<double> t_d_;           // back-end thread: each module's current t_d (s)
-  std::vector<BusyInterval> busy_;    // back-end thread
+  // Written by the front-end sink (under the coordinator mutex) and the back-end thread, read
+  // by RealtimeCounts from any thread.
+  std::vector<std::atomic<int>> dropped_backend_;
+  std::vector<std::atomic<int>> to_backend_;
+  std::vector<double> t_d_;         // back-end thread: each module's current t_d (s)
+  std::vector<BusyInterval> busy_;  // back-end thread
   std::function<void(const TrackedFrame&)> backend_tap_;
   std::unique_ptr<ParallelFrontend> parallel_;
 };

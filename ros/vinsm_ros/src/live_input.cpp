@@ -1,5 +1,6 @@
 #include "live_input.h"
 
+#include <algorithm>
 #include <cassert>
 #include <cstdlib>
 #include <limits>
@@ -64,6 +65,14 @@ void LiveInput::AddImu(const ImuSample& sample) {
     return;
   }
   imu_.push_back(sample);
+  max_imu_held_ = std::max(max_imu_held_, imu_.size());
+  if (imu_.size() > options_.max_buffered_imu) {
+    diagnostics_.Warn("overload_imu",
+                      fmt::format("{}: IMU sample at {:.9f} s dropped: {} samples wait for "
+                                  "release (max_buffered_imu)",
+                                  rig_.imu.topic, NsToSec(imu_.front().t_ns), imu_.size() - 1));
+    imu_.pop_front();
+  }
   newest_imu_ns_ = sample.t_ns;
   Expire(newest_imu_ns_ - SecToNs(options_.pairing_timeout_s));
 }
@@ -99,6 +108,14 @@ void LiveInput::Pair(int module, ImageRole role, std::int64_t t_ns, const cv::Ma
       diagnostics_.Warn("duplicate_stamp", fmt::format("module {}: second {} at {:.9f} s, skipped",
                                                        m.id, RoleName(role), NsToSec(t_ns)));
     }
+    if (mine.size() > options_.max_buffered_frames) {
+      diagnostics_.Warn(
+          stereo ? "unmatched_stereo" : "unmatched_depth",
+          fmt::format("module {}: {} at {:.9f} s dropped without partner: {} wait "
+                      "(max_buffered_frames)",
+                      m.id, RoleName(role), NsToSec(mine.begin()->first), mine.size() - 1));
+      mine.erase(mine.begin());
+    }
     return;
   }
   CameraFrame frame;
@@ -126,6 +143,17 @@ void LiveInput::Complete(CameraFrame frame) {
   if (!frames_.emplace(key, std::move(frame)).second) {
     diagnostics_.Warn("duplicate_stamp", fmt::format("module {}: second frame at {:.9f} s, skipped",
                                                      id, NsToSec(key.first)));
+  }
+  max_frames_held_ = std::max(max_frames_held_, frames_.size());
+  if (frames_.size() > options_.max_buffered_frames) {
+    const auto oldest = frames_.begin();
+    diagnostics_.Warn(
+        "overload_frame",
+        fmt::format("module {}: frame at {:.9f} s dropped: {} frames wait for release "
+                    "(max_buffered_frames)",
+                    rig_.modules[static_cast<std::size_t>(oldest->first.second)].id,
+                    NsToSec(oldest->first.first), frames_.size() - 1));
+    frames_.erase(oldest);
   }
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <deque>
 #include <map>
@@ -30,6 +31,12 @@ struct LiveInputOptions {
   double reorder_delay_s = 0.05;
   /// A half of a stereo / RGB-D pair waits this long (IMU time) for its partner.
   double pairing_timeout_s = 1.0;
+  /// Bounds of the buffers (they only fill when the release thread falls behind, or images
+  /// keep coming without IMU). Beyond them the oldest is dropped, with a counted warning:
+  /// frames ("overload_frame"; halves of pairs per side: "unmatched_stereo" / "unmatched_depth")
+  /// and IMU samples ("overload_imu": a hole the estimator sees, docs/ROS.md "Overload").
+  std::size_t max_buffered_frames = 64;
+  std::size_t max_buffered_imu = 8192;
 };
 
 /// Reorder buffer and pairing of the live input. Not thread-safe (the node holds a mutex).
@@ -38,7 +45,8 @@ struct LiveInputOptions {
 /// IMU first at equal stamps, then modules by index. Skipped with counted warnings: IMU samples
 /// not after the previous one ("non_monotonic_time"), frames older than what was released
 /// ("late_frame"), a second image with the same stamp on a role ("duplicate_stamp"), halves of
-/// pairs without partner ("unmatched_stereo" / "unmatched_depth").
+/// pairs without partner ("unmatched_stereo" / "unmatched_depth"), the oldest frame or IMU
+/// sample beyond the buffers' bounds ("overload_frame", "overload_imu").
 class LiveInput {
  public:
   LiveInput(const RigConfig& rig, const LiveInputOptions& options);
@@ -55,6 +63,9 @@ class LiveInput {
   /// Stamp of the newest IMU sample (INT64_MIN before the first).
   std::int64_t newest_imu_ns() const { return newest_imu_ns_; }
   std::size_t buffered_frames() const { return frames_.size(); }
+  /// The most frames / IMU samples the buffers held (how close they came to their bounds).
+  std::size_t max_frames_held() const { return max_frames_held_; }
+  std::size_t max_imu_held() const { return max_imu_held_; }
   Diagnostics& diagnostics() { return diagnostics_; }
 
  private:
@@ -74,6 +85,8 @@ class LiveInput {
   std::vector<Halves> halves_;
   std::int64_t newest_imu_ns_;
   std::int64_t released_ns_;  ///< stamp of the last released item
+  std::size_t max_frames_held_ = 0;
+  std::size_t max_imu_held_ = 0;
   Diagnostics diagnostics_;
 };
 

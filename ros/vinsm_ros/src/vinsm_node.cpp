@@ -97,10 +97,14 @@ NodeParams ReadNodeParams(const ros::NodeHandle& pnh) {
   pnh.param("depth_tolerance", p.input.depth_tolerance_s, p.input.depth_tolerance_s);
   pnh.param("idle_flush", p.idle_flush_s, p.idle_flush_s);
   pnh.param("path_period", p.path_period_s, p.path_period_s);
+  pnh.param("summary_period", p.summary_period_s, p.summary_period_s);
+  pnh.param("test_backend_delay", p.test_backend_delay_s, p.test_backend_delay_s);
   for (const auto& [name, value] : {std::pair{"reorder_delay", p.input.reorder_delay_s},
                                     {"stereo_tolerance", p.input.stereo_tolerance_s},
                                     {"depth_tolerance", p.input.depth_tolerance_s},
-                                    {"idle_flush", p.idle_flush_s}}) {
+                                    {"idle_flush", p.idle_flush_s},
+                                    {"summary_period", p.summary_period_s},
+                                    {"test_backend_delay", p.test_backend_delay_s}}) {
     if (!(value >= 0.0) || !std::isfinite(value)) {
       throw Error(fmt::format("{}/{}: {} (expected a finite number >= 0, seconds)",
                               pnh.getNamespace(), name, value));
@@ -119,6 +123,7 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
                                          : LoadEstimatorConfig(params.config_path)),
       input_(rig_, params.input) {
   run_options_.keep_rows = false;  // a node runs for hours: outputs are published, not kept
+  concurrency_.test_backend_delay_s = params.test_backend_delay_s;
   run_options_.on_estimate = [this](const backend::FrameEstimate& e) { OnEstimate(e); };
   run_options_.after_frame = [this](const backend::Estimator&) { PublishLandmarks(); };
   odometry_pub_ = pnh_.advertise<nav_msgs::Odometry>("odometry", 100);
@@ -219,7 +224,11 @@ void VinsmNode::OnImu(const sensor_msgs::ImuConstPtr& msg) {
     std::lock_guard<std::mutex> lock(pipeline_mutex_);
     pipeline = pipeline_;
   }
-  if (const ImuState* state = pipeline->PropagateImu(s)) {
+  const ImuState* state = pipeline->PropagateImu(s);
+  const ImuRateCounts& counts = pipeline->imu_rate_counts();
+  imu_stale_estimates_.store(counts.stale_estimates, std::memory_order_relaxed);
+  imu_max_estimate_lag_s_.store(counts.max_estimate_lag_s, std::memory_order_relaxed);
+  if (state) {
     imu_odometry_pub_.publish(Odometry(*state, s.gyro - state->bg, ToRos(s.t_ns), params_));
   }
 }
@@ -254,7 +263,13 @@ void VinsmNode::OnImage(int module, ImageRole role, const sensor_msgs::ImageCons
 
 void VinsmNode::StartPipeline() {
   guard_ = std::make_unique<InputGuard>(nullptr, rig_);
-  guard_logged_ = 0;
+  guard_logged_.clear();
+  summary_modules_.assign(rig_.modules.size(), ModuleRealtimeStats{});
+  summary_backend_imu_dropped_ = 0;
+  summary_stale_ = 0;
+  imu_stale_estimates_.store(0);
+  imu_max_estimate_lag_s_.store(0.0);
+  last_summary_ = std::chrono::steady_clock::now();
   path_.poses.clear();
   last_path_publish_ = ros::Time();
   cloud_stamp_ = ros::Time();
@@ -291,6 +306,7 @@ void VinsmNode::StopPipeline() {
       ROS_ERROR_STREAM("vinsm_node: a front end stopped: " << what.what());
     }
   }
+  MaybeLogSummary(true);
   const std::vector<ModuleRealtimeStats> counts = pipeline_->RealtimeCounts();
   for (std::size_t i = 0; i < counts.size(); ++i) {
     ROS_INFO_STREAM("vinsm_node: module "
@@ -299,6 +315,73 @@ void VinsmNode::StopPipeline() {
                     << " dropped behind a busy front end, " << counts[i].dropped_overload_backend
                     << " behind a busy back end");
   }
+  const QueueStats imu = pipeline_->BackendImuQueue();
+  const QueueStats frames = pipeline_->BackendFrameQueue();
+  std::size_t max_frames = 0;
+  std::size_t max_imu = 0;
+  {
+    std::lock_guard<std::mutex> lock(input_mutex_);
+    max_frames = input_.max_frames_held();
+    max_imu = input_.max_imu_held();
+  }
+  ROS_INFO_STREAM(fmt::format(
+      "vinsm_node: queues (most held / bound): input frames {}/{}, input IMU {}/{}, back-end "
+      "frames {}/{}, back-end IMU {}/{} ({} IMU samples dropped); IMU-rate output: {} stale "
+      "estimates skipped, estimate lag up to {:.3f} s",
+      max_frames, params_.input.max_buffered_frames, max_imu, params_.input.max_buffered_imu,
+      frames.high_water, frames.capacity, imu.high_water, imu.capacity, imu.dropped,
+      imu_stale_estimates_.load(), imu_max_estimate_lag_s_.load()));
+}
+
+void VinsmNode::MaybeLogSummary(bool force) {
+  const auto now = std::chrono::steady_clock::now();
+  const std::chrono::duration<double> since = now - last_summary_;
+  if (!force && since.count() < params_.summary_period_s) return;
+  last_summary_ = now;
+  std::string text;
+  const std::vector<ModuleRealtimeStats> counts = pipeline_->RealtimeCounts();
+  for (std::size_t i = 0; i < counts.size(); ++i) {
+    const ModuleRealtimeStats& now_i = counts[i];
+    const ModuleRealtimeStats& then = summary_modules_[i];
+    const int front = now_i.dropped_overload_frontend - then.dropped_overload_frontend;
+    const int back = now_i.dropped_overload_backend - then.dropped_overload_backend;
+    if (front > 0 || back > 0) {
+      text += fmt::format(
+          " module {}: {} frames dropped behind a busy front end, {} behind a "
+          "busy back end, {} to the back end;",
+          rig_.modules[i].id, front, back, now_i.frames_to_backend - then.frames_to_backend);
+    }
+  }
+  summary_modules_ = counts;
+  const QueueStats imu = pipeline_->BackendImuQueue();
+  if (imu.dropped > summary_backend_imu_dropped_) {
+    text += fmt::format(" {} IMU samples dropped before the back end (queue of {});",
+                        imu.dropped - summary_backend_imu_dropped_, imu.capacity);
+  }
+  summary_backend_imu_dropped_ = imu.dropped;
+  const std::size_t stale = imu_stale_estimates_.load();
+  if (stale > summary_stale_) {
+    text += fmt::format(" {} estimates too old for the IMU-rate output skipped;",
+                        stale - summary_stale_);
+  }
+  summary_stale_ = stale;
+  std::map<std::string, std::size_t> warnings;
+  {
+    std::lock_guard<std::mutex> lock(input_mutex_);
+    warnings = input_.diagnostics().Counts();
+  }
+  for (const auto& [kind, n] : guard_->diagnostics().Counts()) warnings[kind] += n;
+  for (const auto& [kind, n] : warnings) {
+    const std::size_t before = summary_warnings_[kind];
+    if (n > before) text += fmt::format(" {}: {};", kind, n - before);
+  }
+  summary_warnings_ = std::move(warnings);
+  if (text.empty()) return;
+  text.pop_back();
+  ROS_WARN_STREAM(
+      fmt::format("vinsm_node: in the last {:.1f} s:", since.count())
+      << text
+      << fmt::format(" (IMU-rate estimate lag up to {:.3f} s)", imu_max_estimate_lag_s_.load()));
 }
 
 void VinsmNode::ProcessLoop() {
@@ -331,13 +414,15 @@ void VinsmNode::ProcessLoop() {
       if (pipeline_->Select(&frame.module)) pipeline_->SubmitImage(std::move(frame));
     }
     LogNewWarnings(guard_->diagnostics(), &guard_logged_);
+    MaybeLogSummary(false);
   }
 }
 
-void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged) {
-  const auto& messages = diagnostics.Messages();
-  for (; *logged < messages.size(); ++*logged) {
-    ROS_WARN_STREAM("vinsm_node: " << messages[*logged]);
+void VinsmNode::LogNewWarnings(const Diagnostics& diagnostics, std::set<std::string>* logged) {
+  for (const auto& [kind, n] : diagnostics.Counts()) {
+    if (!logged->insert(kind).second) continue;
+    ROS_WARN_STREAM("vinsm_node: " << kind << ": " << diagnostics.FirstMessage(kind)
+                                   << " (repeats are counted in the periodic summary)");
   }
 }
 

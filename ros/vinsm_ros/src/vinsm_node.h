@@ -4,8 +4,10 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <utility>
@@ -38,6 +40,11 @@ struct NodeParams {
   /// of a bag is not held back by the reorder delay.
   double idle_flush_s = 0.5;
   double path_period_s = 0.1;  ///< ~path is republished at most this often (it grows)
+  /// Wall seconds between the overload summaries (one ROS_WARN when something was dropped or
+  /// warned since the last one; docs/ROS.md, "Overload").
+  double summary_period_s = 10.0;
+  /// Test / benchmark option (RealtimeOptions::test_backend_delay_s), 0 in production.
+  double test_backend_delay_s = 0.0;
 };
 
 /// Reads NodeParams from the private node handle. Throws vinsm::Error without ~rig.
@@ -78,8 +85,12 @@ class VinsmNode {
   void OnEstimate(const backend::FrameEstimate& e);
   void PublishTracks(const TrackedFrame& tf);
   void PublishLandmarks();
-  /// ROS_WARNs the messages of `diagnostics` after the first *logged, and counts them.
-  static void LogNewWarnings(const Diagnostics& diagnostics, std::size_t* logged);
+  /// ROS_WARNs the first message of each kind of `diagnostics` not logged yet (*logged: the
+  /// kinds logged); the repeats are counted in the periodic summary.
+  static void LogNewWarnings(const Diagnostics& diagnostics, std::set<std::string>* logged);
+  /// Release thread: every summary_period_s, one ROS_WARN with what was dropped or warned since
+  /// the last one (per module, IMU, input warnings by kind), when anything was.
+  void MaybeLogSummary(bool force);
 
   ros::NodeHandle nh_;
   ros::NodeHandle pnh_;
@@ -106,7 +117,7 @@ class VinsmNode {
   std::mutex input_mutex_;
   std::condition_variable input_cv_;
   LiveInput input_;
-  std::size_t diagnostics_logged_ = 0;
+  std::set<std::string> diagnostics_logged_;
   bool stop_ = false;
   bool reset_requested_ = false;
   std::chrono::steady_clock::time_point last_imu_wall_;
@@ -121,9 +132,20 @@ class VinsmNode {
   // What RunVio's InputGuard checks beyond LiveInput (black, saturated images, depth holes,
   // timing), on the released stream.
   std::unique_ptr<InputGuard> guard_;
-  std::size_t guard_logged_ = 0;
+  std::set<std::string> guard_logged_;
   std::vector<Measurement> batch_;
   std::thread processing_;
+  // The periodic summary: what the previous one reported (counts since the pipeline started;
+  // input warnings since the node started, by kind).
+  std::chrono::steady_clock::time_point last_summary_;
+  std::vector<ModuleRealtimeStats> summary_modules_;
+  std::size_t summary_backend_imu_dropped_ = 0;
+  std::size_t summary_stale_ = 0;
+  std::map<std::string, std::size_t> summary_warnings_;
+
+  // Written by the IMU callback (the IMU-rate thread), read by the summary.
+  std::atomic<std::size_t> imu_stale_estimates_{0};
+  std::atomic<double> imu_max_estimate_lag_s_{0.0};
 
   // Back-end thread only (cleared by the release thread while no back end runs).
   nav_msgs::Path path_;

@@ -157,5 +157,34 @@ TEST(LiveInput, SkipsLateFramesDuplicatesAndOldImuWithWarnings) {
   EXPECT_EQ(input.diagnostics().Count("late_frame"), 1u);
 }
 
+// The buffers are bounded: images without IMU (a dead IMU topic) and IMU the release thread
+// does not take keep at most max_buffered_* items; the oldest go, each counted.
+TEST(LiveInput, BuffersAreBoundedAndDropTheOldestWithCounts) {
+  const RigConfig rig = MixedRig();
+  LiveInputOptions options;
+  options.max_buffered_frames = 5;
+  options.max_buffered_imu = 8;
+  LiveInput input(rig, options);
+  for (int k = 0; k < 12; ++k) {
+    input.AddImage(0, ImageRole::kImage, (100 + k) * kMs, Image(k));
+    input.AddImage(1, ImageRole::kImage, (100 + k) * kMs, Image(k));  // stereo left, no right
+  }
+  EXPECT_EQ(input.buffered_frames(), 5u);
+  EXPECT_EQ(input.max_frames_held(), 6u);
+  EXPECT_EQ(input.diagnostics().Count("overload_frame"), 7u);
+  EXPECT_EQ(input.diagnostics().Count("unmatched_stereo"), 7u);
+  for (int k = 0; k < 20; ++k) input.AddImu(Imu(k * kMs));
+  EXPECT_EQ(input.diagnostics().Count("overload_imu"), 12u);
+  EXPECT_EQ(input.max_imu_held(), 9u);
+  // What is left is the newest: IMU 12..19 ms, then the mono frames 107..111 ms on flush.
+  std::vector<Measurement> out;
+  input.Release(true, &out);
+  const auto keys = Keys(out);
+  ASSERT_EQ(keys.size(), 13u);
+  EXPECT_EQ(keys.front(), std::make_pair(12 * kMs, -1));
+  EXPECT_EQ(keys[8], std::make_pair(107 * kMs, 0));
+  EXPECT_EQ(keys.back(), std::make_pair(111 * kMs, 0));
+}
+
 }  // namespace
 }  // namespace vinsm::ros_node
