@@ -142,7 +142,11 @@ VinsmNode::VinsmNode(const ros::NodeHandle& nh, const ros::NodeHandle& pnh,
   StartPipeline();
 }
 
-VinsmNode::~VinsmNode() {
+VinsmNode::~VinsmNode() { Stop(); }
+
+void VinsmNode::Stop() {
+  if (stopped_) return;
+  stopped_ = true;
   if (image_spinner_) image_spinner_->stop();
   if (imu_spinner_) imu_spinner_->stop();
   {

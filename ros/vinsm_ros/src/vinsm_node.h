@@ -65,6 +65,10 @@ class VinsmNode {
 
   /// Subscribes and starts the spinners and the processing thread.
   void Start();
+  /// Stops the spinners and threads, processes what was released and logs the final counts
+  /// (call it before ros::shutdown: rosconsole prints nothing after it). The destructor calls
+  /// it too; a second call does nothing.
+  void Stop();
 
  private:
   struct ModulePubs {
@@ -118,6 +122,7 @@ class VinsmNode {
   std::condition_variable input_cv_;
   LiveInput input_;
   std::set<std::string> diagnostics_logged_;
+  bool stopped_ = false;  ///< Stop() ran (main thread)
   bool stop_ = false;
   bool reset_requested_ = false;
   std::chrono::steady_clock::time_point last_imu_wall_;

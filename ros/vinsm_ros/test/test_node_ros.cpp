@@ -124,7 +124,36 @@ struct RosClient {
   }
 };
 
-TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
+// One run of the node on a simulator bag: how it is played and what is checked beyond the
+// common checks.
+struct NodeCase {
+  std::string name;
+  double play_rate = kPlayRate;
+  /// Extra private parameters of vinsm_node (`_name:=value`).
+  std::vector<std::string> node_args;
+  /// Overload: the node cannot keep up by construction; both streams' ATE over the whole run
+  /// must stay within kOverloadAteBound and node.log must carry the drop summary.
+  bool overloaded = false;
+};
+
+// Overload case (issue 23): the node's back end made slower than the sensors with the
+// test_backend_delay option (20 ms per frame: 50 frames/s of wall time against 180 frames/s
+// played at 4x), so frames are dropped and solves deferred. The IMU-rate odometry a controller
+// flies on must stay as accurate as the camera-rate one (the ATE bound of the CI flight).
+constexpr double kOverloadPlayRate = 4.0;
+constexpr double kOverloadBackendDelayS = 0.02;
+constexpr double kOverloadAteBound = 0.05;
+// The last camera-rate estimate within this of the end of the bag (sensor s; measured 0.57 s).
+constexpr double kOverloadEndS = 2.5;
+
+double PosYawAte(const Trajectory& truth, const Trajectory& est) {
+  EvalOptions options;
+  options.alignment = AlignmentType::kPosYaw;
+  options.max_diff = 0.003;
+  return EvaluateTrajectories(truth, est, options).ape.stats.rmse;
+}
+
+void RunNode(const NodeCase& c) {
   const double start = Now();
   const auto left = [&] { return kBudget - (Now() - start); };
   for (const char* tool : {"roscore", "rosbag"}) {
@@ -134,7 +163,7 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
     }
   }
   ASSERT_TRUE(std::filesystem::exists(kNode)) << kNode;
-  const std::string dir = testing::MakeTempDir("vinsm_ros_node");
+  const std::string dir = testing::MakeTempDir("vinsm_ros_node_" + c.name);
 
   // The simulator bag (and its ASL folder with rig.yaml, estimator.yaml, ground truth).
   const std::string sim_log = dir + "/sim.log";
@@ -164,9 +193,11 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   }
 
   const double node_start = Now();
-  testing::ChildProcess node({kNode, "_rig:=" + dir + "/data/rig.yaml",
-                              "_config:=" + dir + "/data/estimator.yaml", "__name:=vinsm_node"},
-                             dir + "/node.log");
+  std::vector<std::string> node_cmd = {kNode, "_rig:=" + dir + "/data/rig.yaml",
+                                       "_config:=" + dir + "/data/estimator.yaml",
+                                       "__name:=vinsm_node"};
+  node_cmd.insert(node_cmd.end(), c.node_args.begin(), c.node_args.end());
+  testing::ChildProcess node(node_cmd, dir + "/node.log");
 
   Received rx;
   ros::NodeHandle nh;
@@ -208,9 +239,9 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
 
   // -d: after advertising, wait for the subscribers (node and test) to connect.
   const double play_start = Now();
-  testing::ChildProcess play(
-      {"rosbag", "play", "--quiet", "-d", "1.5", "-r", std::to_string(kPlayRate), dir + "/sim.bag"},
-      dir + "/play.log");
+  testing::ChildProcess play({"rosbag", "play", "--quiet", "-d", "1.5", "-r",
+                              std::to_string(c.play_rate), dir + "/sim.bag"},
+                             dir + "/play.log");
   while (play.Running()) {
     ASSERT_GT(left(), 5.0) << "rosbag play did not finish:\n" << ReadFile(dir + "/play.log");
     ros::spinOnce();
@@ -239,6 +270,12 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   const double tracked_s = rx.odometry.back().t - rx.odometry.front().t;
   const double odometry_hz = static_cast<double>(rx.odometry.size() - 1) / tracked_s;
   EXPECT_GT(tracked_s, kDuration - 6.0) << "initialized late";
+  if (c.overloaded) {
+    // Overloaded, the camera-rate stream gets a message per solve, and a back end that defers
+    // at most 3 in a row of the frames it takes still solves several times per sensor second
+    // (measured 1.0-1.3 Hz on the loaded 2-core machine).
+    EXPECT_GT(odometry_hz, 0.3);
+  }
   EXPECT_GT(odometry_hz, 0.02 * camera_rate_hz);
   EXPECT_LE(odometry_hz, camera_rate_hz * 1.05);
   double max_gap_s = 0.0;
@@ -246,7 +283,9 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
     ASSERT_GT(rx.odometry[i].t, rx.odometry[i - 1].t) << "camera-rate stamps not increasing";
     max_gap_s = std::max(max_gap_s, rx.odometry[i].t - rx.odometry[i - 1].t);
   }
-  EXPECT_LT(max_gap_s, kMaxOdometryGapS);
+  if (!c.overloaded) {
+    EXPECT_LT(max_gap_s, kMaxOdometryGapS);
+  }
 
   // IMU rate: from its first message on, one message per IMU sample, none missing. It starts
   // with the first IMU sample after the first estimate reached the IMU callback: the samples
@@ -269,14 +308,26 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
   EXPECT_LT(cam.position, kFinalPositionBound);
   EXPECT_LT(cam.rotation_deg, kFinalRotationBoundDeg);
   const double lag_s = rx.last_message_wall - play_end;
-  if (lag_s < kKeptUpS) {
+  const double ate_cam = PosYawAte(rx.ground_truth, rx.odometry);
+  const double ate_imu = PosYawAte(rx.ground_truth, rx.imu_odometry);
+  if (c.overloaded) {
+    // Both streams over the whole run, and the drops reported with their counts (the node's
+    // overload summary, logged at shutdown at the latest).
+    EXPECT_LT(ate_cam, kOverloadAteBound);
+    EXPECT_LT(ate_imu, kOverloadAteBound);
+    const std::string log = ReadFile(dir + "/node.log");
+    EXPECT_NE(log.find("frames dropped behind a busy front end"), std::string::npos) << log;
+    EXPECT_NE(log.find("IMU-rate output:"), std::string::npos) << log;
+  } else if (lag_s < kKeptUpS) {
     EXPECT_LT(imu.position, kFinalPositionBound);
     EXPECT_LT(imu.rotation_deg, kFinalRotationBoundDeg);
   } else {
     std::cout << "the node lagged " << lag_s << " s behind the bag (machine loaded): IMU-rate "
               << "final pose not bounded\n";
   }
-  EXPECT_GT(cam.t, rx.ground_truth.back().t - 0.5) << "the last estimate is not at the end";
+  // Overloaded, the last frames may be dropped or deferred (no solve of their own).
+  EXPECT_GT(cam.t, rx.ground_truth.back().t - (c.overloaded ? kOverloadEndS : 0.5))
+      << "the last estimate is not at the end";
 
   // The other outputs arrived too.
   for (const ModuleCalib& m : rig.modules) EXPECT_GT(rx.tracks[m.id], 0) << m.id;
@@ -287,10 +338,27 @@ TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
             << rx.imu_odometry.size() << " of " << imu_from_first << " IMU msgs after the first ("
             << imu_hz << " Hz); final error camera-rate " << cam.position << " m / "
             << cam.rotation_deg << " deg (ATE " << cam.ate << " m), IMU-rate " << imu.position
-            << " m / " << imu.rotation_deg << " deg; IMU-rate output from "
-            << first_imu_rate - rx.odometry.front().t << " s after the first estimate; play "
-            << play_wall << " s, output ended " << lag_s << " s after the bag, total "
-            << Now() - start << " s\n";
+            << " m / " << imu.rotation_deg << " deg; ATE camera-rate " << ate_cam << " m, IMU-rate "
+            << ate_imu << " m; IMU-rate output from " << first_imu_rate - rx.odometry.front().t
+            << " s after the first estimate; play " << play_wall << " s, output ended " << lag_s
+            << " s after the bag, total " << Now() - start << " s\n";
+}
+
+TEST(VinsmNode, OdometryAtBothRatesMatchesGroundTruth) {
+  NodeCase c;
+  c.name = "real_time";
+  RunNode(c);
+}
+
+// A bag played faster than the node can process (issue 23): it keeps running, drops frames
+// with counts, and both odometry streams stay within the CI flight's ATE bound.
+TEST(VinsmNode, OverloadedNodeKeepsBothStreamsAccurate) {
+  NodeCase c;
+  c.name = "overload";
+  c.play_rate = kOverloadPlayRate;
+  c.node_args = {"_test_backend_delay:=" + std::to_string(kOverloadBackendDelayS)};
+  c.overloaded = true;
+  RunNode(c);
 }
 
 }  // namespace
