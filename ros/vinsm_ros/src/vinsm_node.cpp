@@ -110,6 +110,16 @@ NodeParams ReadNodeParams(const ros::NodeHandle& pnh) {
                               pnh.getNamespace(), name, value));
     }
   }
+  for (const auto& [name, bound] : {std::pair{"max_buffered_frames", &p.input.max_buffered_frames},
+                                    {"max_buffered_imu", &p.input.max_buffered_imu}}) {
+    int value = static_cast<int>(*bound);
+    pnh.param(name, value, value);
+    if (value < 1) {
+      throw Error(fmt::format("{}/{}: {} (expected an integer >= 1, items)", pnh.getNamespace(),
+                              name, value));
+    }
+    *bound = static_cast<std::size_t>(value);
+  }
   return p;
 }
 
