@@ -264,7 +264,8 @@ void RunNode(const NodeCase& c) {
   // (the oldest dropped, counted in node.log) and up to 3 in a row are inserted without a solve
   // of their own, so the rate is between a fraction and all of the summed camera rates; what
   // must hold is that the estimate keeps coming (no gap of seconds) while tracking.
-  ASSERT_GT(rx.odometry.size(), 10u) << ReadFile(dir + "/node.log");
+  // Overloaded by construction, the 12 s bag played in 3 s gets 9-12 solves (loaded machine).
+  ASSERT_GT(rx.odometry.size(), c.overloaded ? 5u : 10u) << ReadFile(dir + "/node.log");
   double camera_rate_hz = 0.0;
   for (const ModuleCalib& m : rig.modules) camera_rate_hz += m.rate_hz;
   const double tracked_s = rx.odometry.back().t - rx.odometry.front().t;
