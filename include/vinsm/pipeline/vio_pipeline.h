@@ -65,7 +65,8 @@ class ImuRateOutput {
  public:
   /// Samples kept for re-basing (5 s at 400 Hz): an estimate lags the newest sample by the
   /// front-end and back-end latency (and, in the node, the reorder delay), which the bounded
-  /// back-end queue and deferred solves keep far below this (RealtimeStats::imu_rate).
+  /// back-end queue and deferred solves kept below this in every measured run (up to 3.5 s at
+  /// 400 Hz played 4x on a loaded machine; RealtimeStats::imu_rate, docs/RELIABILITY.md).
   static constexpr std::size_t kRecentSamples = 2000;
 
   explicit ImuRateOutput(const Eigen::Vector3d& gravity_w) : propagator_(gravity_w) {}
