@@ -140,7 +140,7 @@ std::unique_ptr<RecordedWindow> Record(const Workload& w, const Input& in,
     }
     const bool was_initialized = estimator.initialized();
     estimator.AddFrame(frame, insert, backend::WindowSolve::kNow);
-    if (was_initialized) solved_after_init = static_cast<int>(estimator.stats().solver_ms.size());
+    if (was_initialized) solved_after_init = static_cast<int>(estimator.stats().solver_ms.count());
   }
   backend::EstimatorState& s = backend::EstimatorInternals::State(estimator);
   if (!estimator.initialized() || solved_after_init < w.frames_after_init || !s.prior ||
@@ -238,8 +238,9 @@ void WindowSolve(benchmark::State& state, Recordings* recordings, std::size_t wo
     state.PauseTiming();
     rec->before_solve->Restore(&s);
     state.ResumeTiming();
+    const double before = s.stats.solver_iterations.sum();
     builder.Solve();
-    iterations += s.stats.solver_iterations.back();
+    iterations += s.stats.solver_iterations.sum() - before;
   }
   const auto [blocks, rows] = ProblemSize(s);
   rec->before_solve->Restore(&s);

@@ -98,9 +98,6 @@ Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig
   Outcome out{r.backend, r.trajectory, r.imu_rate.size(), r.input.Total(), r.wall_s, 0};
   out.kept_bytes = (r.trajectory.capacity() + r.imu_rate.capacity()) * sizeof(vinsm::StampedPose) +
                    r.states.capacity() * sizeof(vinsm::backend::FrameEstimate);
-  for (const vinsm::ModuleRunStats& m : r.modules) {
-    out.kept_bytes += (m.frontend_ms.capacity() + m.coordinator_ms.capacity()) * sizeof(double);
-  }
   return out;
 }
 
@@ -154,12 +151,9 @@ int Run(int argc, char** argv) {
   }
   if (!csv) throw vinsm::Error(std::string("bench_soak: cannot write ") + argv[3]);
 
-  // The estimator's per-solve statistics grow with the run too.
+  // The estimator's statistics: a fixed size whatever the run length (RunningStats).
   const vinsm::backend::EstimatorStats& b = r.backend;
-  const std::size_t stats_bytes =
-      (b.solver_ms.capacity() + b.marginalization_ms.capacity() + b.ceres_ms.capacity()) *
-          sizeof(double) +
-      b.solver_iterations.capacity() * sizeof(int);
+  const std::size_t stats_bytes = sizeof(b) + b.HeapBytes();
 
   vinsm::Diagnostics diag;
   const vinsm::Trajectory gt = vinsm::ReadTrajectory(
@@ -188,9 +182,9 @@ int Run(int argc, char** argv) {
       100.0 * (last.rss_mb - at2->rss_mb) / at2->rss_mb, last.hwm_mb);
   std::cout << fmt::format(
       "RSS after the run {:.1f} MB; rows the run returns {:.1f} MB, estimator statistics "
-      "{:.1f} MB (capacities)\n",
+      "{:.1f} KB (fixed size)\n",
       rss_end, static_cast<double>(r.kept_bytes) / (1024.0 * 1024.0),
-      static_cast<double>(stats_bytes) / (1024.0 * 1024.0));
+      static_cast<double>(stats_bytes) / 1024.0);
   std::size_t max_window = 0, max_features = 0, max_imu = 0, max_pending = 0;
   for (const Sample& s : samples) {
     max_window = std::max(max_window, s.buffers.window_frames);

@@ -11,7 +11,8 @@ function(vinsm_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-vinsm_add_test(test_core SOURCES core/test_geometry.cpp core/test_diagnostics.cpp)
+vinsm_add_test(test_core SOURCES core/test_geometry.cpp core/test_diagnostics.cpp
+               core/test_running_stats.cpp)
 foreach(module camera config io io_ros2 imu eval sim io_rosbag backend frontend coordinator pipeline apps)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})

@@ -8,7 +8,6 @@
 #include <iostream>
 #include <map>
 #include <mutex>
-#include <numeric>
 #include <sstream>
 
 #include <sys/ioctl.h>
@@ -22,12 +21,12 @@
 #include "bag_input.h"
 #include "commands.h"
 #include "solver_log.h"
-#include "timing_summary.h"
 #include "vinsm/backend/landmark.h"
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/core/error.h"
 #include "vinsm/core/memory.h"
+#include "vinsm/core/running_stats.h"
 #include "vinsm/core/time.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/json_writer.h"
@@ -148,12 +147,12 @@ class RunConsole {
     if (newest - first_t_ < next_report_) return;
     next_report_ += 5.0;
     const double fraction = Fraction();
-    const auto& ms = e.stats().solver_ms;
+    const backend::EstimatorStats& stats = e.stats();
     std::cerr << fmt::format(
         "t = {:7.2f} s  {:>4}  {:<13} window {:2} frames  {:4} features  last {:6.1f} ms\n",
         newest - first_t_, fraction < 0.0 ? "" : fmt::format("{:.0f}%", 100.0 * fraction),
         e.initialized() ? "tracking" : "initializing", e.Window().size(), e.active_features(),
-        ms.empty() ? 0.0 : ms.back());
+        stats.last_solver_ms);
   }
 
   // A whole line above the bar.
@@ -346,30 +345,28 @@ void WriteLatency(const char* key, const LatencyStats& l, JsonWriter* json) {
   json->EndObject();
 }
 
-// {"mean", "p95", "max"} of per-event times in ms (zeros when there were none).
-void WriteTimes(const char* key, const std::vector<double>& ms, JsonWriter* json) {
-  const TimingSummary t = SummarizeTimes(ms);
+// {"count", "mean", "p95", "max"} of per-event times in ms (zeros when there were none); p95
+// is the nearest-rank percentile within RunningStats::RelativeError().
+void WriteTimes(const char* key, const RunningStats& ms, JsonWriter* json) {
   json->Key(key);
   json->BeginObject(true);
   json->Key("count");
-  json->Int(static_cast<std::int64_t>(ms.size()));
+  json->Int(static_cast<std::int64_t>(ms.count()));
   json->Key("mean");
-  json->Double(t.mean);
+  json->Double(ms.mean());
   json->Key("p95");
-  json->Double(t.p95);
+  json->Double(ms.Percentile(0.95));
   json->Key("max");
-  json->Double(t.max);
+  json->Double(ms.max());
   json->EndObject();
 }
 
 // Per-stage cost of the run (docs/BENCHMARKS.md). CPU time and peak RSS are the whole
 // process's (all threads, dataset reading included) up to this point.
 void WriteTiming(const RunResult& r, JsonWriter* json) {
-  std::vector<double> coordinator_ms;
-  for (const ModuleRunStats& m : r.modules) {
-    coordinator_ms.insert(coordinator_ms.end(), m.coordinator_ms.begin(), m.coordinator_ms.end());
-  }
-  const std::vector<int>& iterations = r.backend.solver_iterations;
+  RunningStats coordinator_ms;  // all modules together
+  for (const ModuleRunStats& m : r.modules) coordinator_ms.Merge(m.coordinator_ms);
+  const RunningStats& iterations = r.backend.solver_iterations;
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
   const auto seconds = [](const timeval& t) { return t.tv_sec + t.tv_usec * 1e-6; };
@@ -382,13 +379,11 @@ void WriteTiming(const RunResult& r, JsonWriter* json) {
   json->Key("solver_iterations");
   json->BeginObject(true);
   json->Key("solves");
-  json->Int(static_cast<std::int64_t>(iterations.size()));
+  json->Int(static_cast<std::int64_t>(iterations.count()));
   json->Key("mean");
-  json->Double(iterations.empty() ? 0.0
-                                  : std::accumulate(iterations.begin(), iterations.end(), 0.0) /
-                                        static_cast<double>(iterations.size()));
+  json->Double(iterations.mean());
   json->Key("max");
-  json->Int(iterations.empty() ? 0 : *std::max_element(iterations.begin(), iterations.end()));
+  json->Int(static_cast<std::int64_t>(iterations.max()));
   json->EndObject();
   json->Key("data_span_s");
   json->Double(r.data_span_s);
@@ -404,8 +399,8 @@ void WriteTiming(const RunResult& r, JsonWriter* json) {
 }
 
 // `rt`: the real-time playback's stats (null in the sequential mode).
-void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStats* rt,
-                  const SolverLogCounts& solver_log, const std::string& path) {
+void WriteSummary(const RunResult& r, const RealtimeStats* rt, const SolverLogCounts& solver_log,
+                  const std::string& path) {
   JsonWriter json;
   json.BeginObject();
   json.Key("mode");
@@ -499,14 +494,15 @@ void WriteSummary(const RunResult& r, const TimingSummary& q, const RealtimeStat
     json.EndObject();
   }
   json.EndObject();
+  const RunningStats& solver_ms = r.backend.solver_ms;
   json.Key("solver_ms");
   json.BeginObject(true);
   json.Key("mean");
-  json.Double(q.mean);
+  json.Double(solver_ms.mean());
   json.Key("p95");
-  json.Double(q.p95);
+  json.Double(solver_ms.Percentile(0.95));
   json.Key("max");
-  json.Double(q.max);
+  json.Double(solver_ms.max());
   json.EndObject();
   WriteTiming(r, &json);
   json.EndObject();
@@ -636,16 +632,16 @@ int RunRun(const RunArgs& args) {
   WriteTrajectory(args.out + "/imu_rate.tum", result.imu_rate, TrajectoryFormat::kTum);
   WriteStates(result, args.out + "/states.csv");
   if (!args.landmarks.empty()) WriteLandmarks(landmarks, result.rig, args.landmarks);
-  const TimingSummary q = SummarizeTimes(result.backend.solver_ms);
+  const RunningStats& solver_ms = result.backend.solver_ms;
   const SolverLogCounts solver_counts = solver_log.counts();
-  WriteSummary(result, q, args.realtime ? &realtime.realtime : nullptr, solver_counts,
+  WriteSummary(result, args.realtime ? &realtime.realtime : nullptr, solver_counts,
                args.out + "/summary.json");
 
   std::cout << fmt::format(
       "{} poses, {} initialization(s), {} reset(s), back end {:.1f} ms mean "
       "({:.1f} p95), {:.1f} s of data in {:.1f} s wall ({:.2f}x real time)\n",
-      result.trajectory.size(), result.backend.initializations, result.backend.resets, q.mean,
-      q.p95, counted.span_s(), result.wall_s,
+      result.trajectory.size(), result.backend.initializations, result.backend.resets,
+      solver_ms.mean(), solver_ms.Percentile(0.95), counted.span_s(), result.wall_s,
       result.wall_s > 0.0 ? counted.span_s() / result.wall_s : 0.0);
   std::cout << fmt::format("{:<10} {:>9} {:>10} {:>8} {:>13} {:>10} {:>14}\n", "module", "received",
                            "forwarded", "dropped", "marginalized", "discarded", "mean_features");

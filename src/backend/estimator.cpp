@@ -241,8 +241,9 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
   marginalizer.SlideWindow(m.module, frame);
   sliding.UpdateLinearization();
   sliding.TrimImuBuffer();
-  s.stats.solver_ms.push_back(
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  s.stats.last_solver_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  s.stats.solver_ms.Add(s.stats.last_solver_ms);
 }
 
 void Estimator::Impl::Reset() {
@@ -285,8 +286,8 @@ void ForEachSolvedValue(State& s, Fn&& fn) {
 WindowValues::WindowValues(const EstimatorState& s)
     : last_solve_failed_(s.last_solve_failed),
       last_active_features_(s.last_active_features),
-      solver_times_(s.stats.ceres_ms.size()),
-      solves_(s.stats.solver_iterations.size()),
+      ceres_ms_(s.stats.ceres_ms),
+      solver_iterations_(s.stats.solver_iterations),
       module_stats_(s.stats.modules) {
   ForEachSolvedValue(s, [&](const double* x, int n) { values_.insert(values_.end(), x, x + n); });
   for (const auto& entry : s.features) flags_.push_back(entry.second.active ? 1 : 0);
@@ -305,8 +306,8 @@ void WindowValues::Restore(EstimatorState* s) const {
   for (auto& entry : s->features) entry.second.active = flags_[i++] != 0;
   s->last_solve_failed = last_solve_failed_;
   s->last_active_features = last_active_features_;
-  s->stats.ceres_ms.resize(solver_times_);
-  s->stats.solver_iterations.resize(solves_);
+  s->stats.ceres_ms = ceres_ms_;
+  s->stats.solver_iterations = solver_iterations_;
   s->stats.modules = module_stats_;
 }
 

@@ -35,8 +35,8 @@ class WindowValues {
   std::vector<char> flags_;
   bool last_solve_failed_ = false;
   int last_active_features_ = 0;
-  std::size_t solver_times_ = 0;
-  std::size_t solves_ = 0;
+  RunningStats ceres_ms_;  // the solve statistics before the solves a Restore undoes
+  RunningStats solver_iterations_;
   std::vector<ModuleBackendStats> module_stats_;
 };
 

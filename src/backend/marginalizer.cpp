@@ -22,7 +22,7 @@ void Marginalizer::SlideWindow(int module, Frame* newest) {
   } else {
     DropFrame(last);
   }
-  s_.stats.marginalization_ms.push_back(
+  s_.stats.marginalization_ms.Add(
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
 }
 

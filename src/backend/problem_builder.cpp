@@ -210,8 +210,8 @@ void ProblemBuilder::Solve() {
     if (!s_.config.sequential) structured_options.max_time_s = s_.config.backend.max_solver_time_s;
     const StructuredSolverSummary summary = structured_.Solve(structured_options);
     s_.last_solve_failed = !summary.usable;
-    s_.stats.ceres_ms.push_back(summary.total_time_s * 1e3);
-    s_.stats.solver_iterations.push_back(summary.iterations);
+    s_.stats.ceres_ms.Add(summary.total_time_s * 1e3);
+    s_.stats.solver_iterations.Add(summary.iterations);
   } else {
     options.linear_solver_type = ceres::DENSE_SCHUR;
     options.trust_region_strategy_type = ceres::DOGLEG;
@@ -226,9 +226,9 @@ void ProblemBuilder::Solve() {
     ceres::Solver::Summary summary;
     ceres::Solve(options, &*problem, &summary);
     s_.last_solve_failed = !summary.IsSolutionUsable();
-    s_.stats.ceres_ms.push_back(summary.total_time_in_seconds * 1e3);
+    s_.stats.ceres_ms.Add(summary.total_time_in_seconds * 1e3);
     // Ceres records the initial evaluation as iteration 0; the others are the steps.
-    s_.stats.solver_iterations.push_back(
+    s_.stats.solver_iterations.Add(
         summary.iterations.empty() ? 0 : static_cast<int>(summary.iterations.size()) - 1);
   }
   for (const Slot& slot : slots) {

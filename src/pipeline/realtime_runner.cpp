@@ -37,12 +37,6 @@ struct ReleasedImu {
   Clock::time_point released;
 };
 
-// One IMU-rate output and when its sample was released and the output made (latency).
-struct TimedOutput {
-  Clock::time_point released;
-  Clock::time_point output;
-};
-
 // The first exception of any thread; the player stops early once one is recorded.
 class FirstError {
  public:
@@ -90,18 +84,12 @@ class RealtimePriority {
 
 }  // namespace
 
-LatencyStats SummarizeLatency(std::vector<double> ms) {
+LatencyStats SummarizeLatency(const RunningStats& ms) {
   LatencyStats out;
-  out.count = ms.size();
-  if (ms.empty()) return out;
-  std::sort(ms.begin(), ms.end());
-  const auto rank = [&](double p) {
-    const auto k = static_cast<std::size_t>(std::ceil(p * static_cast<double>(ms.size())));
-    return ms[std::clamp<std::size_t>(k, 1, ms.size()) - 1];
-  };
-  out.p50_ms = rank(0.50);
-  out.p99_ms = rank(0.99);
-  out.max_ms = ms.back();
+  out.count = static_cast<std::size_t>(ms.count());
+  out.p50_ms = ms.Percentile(0.50);
+  out.p99_ms = ms.Percentile(0.99);
+  out.max_ms = ms.max();
   return out;
 }
 
@@ -127,7 +115,7 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   BoundedQueue<Measurement> read_ahead(realtime.read_ahead);
   BoundedQueue<ReleasedImu> propagation_in(kUnbounded);
   FirstError error;
-  std::vector<TimedOutput> outputs;
+  RunningStats latency_ms;  // the propagation thread's, every output
 
   InputGuard guard(source, rig);
   std::thread reader([&] {
@@ -154,7 +142,9 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
           continue;
         }
         if (realtime.imu_output) realtime.imu_output(r->sample.t_ns, *s);
-        outputs.push_back({r->released, Clock::now()});
+        const Clock::time_point output = Clock::now();
+        latency_ms.Add(Ms(output - r->released));
+        pipeline.busy().Classify(r->released, output);
       }
     } catch (...) {
       error.Record(std::current_exception());
@@ -219,25 +209,12 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
   rt.modules = pipeline.RealtimeCounts();
   for (int m = 0; m < num_modules; ++m) rt.modules[m].frames_released = frames_released[m];
   out.run = pipeline.TakeResult();
-  // Busy intervals (one thread, chronological) against release times (chronological).
-  const std::vector<BusyInterval>& busy = pipeline.busy();
-  std::vector<double> all_ms;
-  std::vector<double> during_ms;
-  all_ms.reserve(outputs.size());
-  std::size_t j = 0;
-  for (const TimedOutput& o : outputs) {
-    const double ms = Ms(o.output - o.released);
-    all_ms.push_back(ms);
-    while (j < busy.size() && busy[j].end < o.released) ++j;
-    if (j < busy.size() && busy[j].begin <= o.released) {
-      during_ms.push_back(ms);
-      rt.imu_output_before_solve_end += o.output < busy[j].end;
-    }
-  }
-  rt.imu_latency = SummarizeLatency(std::move(all_ms));
-  rt.imu_latency_during_solve = SummarizeLatency(std::move(during_ms));
-  rt.backend_calls = static_cast<int>(busy.size());
-  for (const BusyInterval& b : busy) rt.backend_busy_s += Ms(b.end - b.begin) * 1e-3;
+  const BackendBusyLog& busy = pipeline.busy();
+  rt.imu_latency = SummarizeLatency(latency_ms);
+  rt.imu_latency_during_solve = SummarizeLatency(busy.during_solve_ms());
+  rt.imu_output_before_solve_end = static_cast<std::size_t>(busy.before_solve_end());
+  rt.backend_calls = busy.calls();
+  rt.backend_busy_s = busy.busy_s();
   out.run.input = guard.diagnostics();
   out.run.wall_s = std::chrono::duration<double>(Clock::now() - start).count();
   return out;

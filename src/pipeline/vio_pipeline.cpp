@@ -156,10 +156,8 @@ void VioPipeline::RecordDecision(const TrackedFrame& tf) {
   if (options_.on_frame) options_.on_frame(FrameRecord::Of(m, tf.decision));
   ModuleRunStats& s = result_.modules[m.module];
   s.Count(m, tf.decision.action);
-  if (options_.keep_rows) {
-    if (!coordinator_) s.frontend_ms.push_back(tf.track_ms);  // tracks: no image front end
-    s.coordinator_ms.push_back(tf.coordinator_ms);
-  }
+  if (!coordinator_) s.frontend_ms.Add(tf.track_ms);  // tracks: no image front end
+  s.coordinator_ms.Add(tf.coordinator_ms);
 }
 
 void VioPipeline::AddImu(const ImuSample& sample) {
@@ -238,8 +236,8 @@ void VioPipeline::RunBackend() {
   std::int64_t latest_imu = std::numeric_limits<std::int64_t>::min();
   int deferred_in_a_row = 0;
   const auto add_imu = [&](const ImuSample& s) {
-    const Clock::time_point begin = Clock::now();
-    if (BackendImu(s)) busy_.push_back({begin, Clock::now()});
+    busy_.Open();
+    busy_.Close(BackendImu(s));
     latest_imu = std::max(latest_imu, s.t_ns);
   };
   while (std::optional<TrackedFrame> tf = backend_frames_.Pop()) {
@@ -258,10 +256,10 @@ void VioPipeline::RunBackend() {
         backend_frames_.Size() > 0 && deferred_in_a_row < realtime_.max_deferred_solves;
     deferred_in_a_row = defer ? deferred_in_a_row + 1 : 0;
     if (backend_tap_) backend_tap_(*tf);
-    const Clock::time_point begin = Clock::now();
+    busy_.Open();
     BackendFrame(tf->measurement, tf->decision,
                  defer ? backend::WindowSolve::kDeferred : backend::WindowSolve::kNow);
-    busy_.push_back({begin, Clock::now()});
+    busy_.Close(true);
     ++to_backend_[module];
   }
   while (std::optional<ImuSample> s = backend_imu_.Pop()) add_imu(*s);

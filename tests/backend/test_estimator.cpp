@@ -538,7 +538,7 @@ TEST(Estimator, DeferredSolvesKeepAccuracyAndOutputOnlySolvedFrames) {
   // initialization) are not counted.
   EXPECT_GT(half.stats.deferred_solves, static_cast<int>(half.deferred_stamps.size()) / 3);
   EXPECT_EQ(every.stats.deferred_solves, 0);
-  EXPECT_LT(half.stats.solver_iterations.size(), every.stats.solver_iterations.size() * 2 / 3);
+  EXPECT_LT(half.stats.solver_iterations.count(), every.stats.solver_iterations.count() * 2 / 3);
   // Only the frame that completed the initialization may be a deferred one among the outputs.
   std::size_t deferred_outputs = 0;
   for (const FrameEstimate& e : half.outputs) {
@@ -703,14 +703,12 @@ TEST(Estimator, HoverDropsLastFrameMotionMarginalizesOldest) {
   // window, one Ceres time and iteration count per solve, within the iteration cap.
   const int left = Sum(r.stats.modules, &ModuleBackendStats::frames_marginalized) +
                    Sum(r.stats.modules, &ModuleBackendStats::frames_discarded);
-  EXPECT_EQ(r.stats.marginalization_ms.size(), static_cast<std::size_t>(left));
-  ASSERT_EQ(r.stats.ceres_ms.size(), r.stats.solver_iterations.size());
-  EXPECT_GE(r.stats.ceres_ms.size(), r.stats.solver_ms.size());
+  EXPECT_EQ(r.stats.marginalization_ms.count(), static_cast<std::uint64_t>(left));
+  ASSERT_EQ(r.stats.ceres_ms.count(), r.stats.solver_iterations.count());
+  EXPECT_GE(r.stats.ceres_ms.count(), r.stats.solver_ms.count());
   const int cap = EstimatorConfig{}.backend.max_solver_iterations;
-  EXPECT_EQ(*std::max_element(r.stats.solver_iterations.begin(), r.stats.solver_iterations.end()),
-            cap);
-  EXPECT_GE(*std::min_element(r.stats.solver_iterations.begin(), r.stats.solver_iterations.end()),
-            0);
+  EXPECT_EQ(r.stats.solver_iterations.max(), cap);
+  EXPECT_GE(r.stats.solver_iterations.min(), 0);
 }
 
 // e. The side camera is silent for 3 s in flight, then comes back.

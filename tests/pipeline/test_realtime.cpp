@@ -197,6 +197,62 @@ TEST_F(Realtime, EveryMeasurementAccountedForAndAccuracyCloseToSequential) {
                  std::to_string(rt.imu_latency_during_solve.p99_ms));
 }
 
+// The first `duration_s` of a source.
+class CutSource : public MeasurementSource {
+ public:
+  CutSource(std::unique_ptr<MeasurementSource> source, double duration_s)
+      : source_(std::move(source)), duration_ns_(SecToNs(duration_s)) {}
+  std::optional<Measurement> Next() override {
+    std::optional<Measurement> m = source_->Next();
+    if (!m) return m;
+    const std::int64_t t = MeasurementTime(*m);
+    if (!start_) start_ = t;
+    if (t - *start_ >= duration_ns_) return std::nullopt;
+    return m;
+  }
+
+ private:
+  std::unique_ptr<MeasurementSource> source_;
+  std::int64_t duration_ns_;
+  std::optional<std::int64_t> start_;
+};
+
+// Issue 23: the real-time statistics (latencies, busy intervals) are kept online in a fixed
+// size: playing 10x more data leaves their memory unchanged. At 6x speed (about 2 s).
+TEST_F(Realtime, TenTimesLongerPlaybackKeepsTheStatisticsSize) {
+  const RigConfig rig = ResolveRigForDataset(Dir(), "");
+  const EstimatorConfig config = LoadEstimatorConfig(Dir() + "/estimator.yaml");
+  RealtimeOptions realtime;
+  realtime.speed = 6.0;
+  RunOptions options;
+  options.keep_rows = false;
+  const auto play = [&](double duration_s) {
+    CutSource source(OpenAslDataset(Dir(), rig), duration_s);
+    return RunVioRealtime(&source, rig, config, options, realtime);
+  };
+  const auto bytes = [](const RealtimeRunResult& r) {
+    std::size_t n = sizeof(r.realtime) + r.realtime.HeapBytes() + sizeof(r.run.backend) +
+                    r.run.backend.HeapBytes();
+    for (const ModuleRunStats& m : r.run.modules) n += sizeof(m) + m.HeapBytes();
+    return n;
+  };
+  const RealtimeRunResult short_run = play(0.1 * kDurationS);
+  const RealtimeRunResult long_run = play(kDurationS);
+  EXPECT_EQ(bytes(long_run), bytes(short_run));
+  EXPECT_TRUE(long_run.run.imu_rate.empty());
+  const RealtimeStats& s = short_run.realtime;
+  const RealtimeStats& l = long_run.realtime;
+  EXPECT_NEAR(static_cast<double>(l.imu_samples), 10.0 * static_cast<double>(s.imu_samples), 10.0);
+  EXPECT_GT(l.backend_calls, s.backend_calls);  // how many depends on the machine (overload)
+  EXPECT_EQ(l.imu_latency.count + l.imu_without_estimate, l.imu_samples);
+  EXPECT_LE(l.imu_latency_during_solve.count, l.imu_latency.count);
+  EXPECT_LE(l.imu_output_before_solve_end, l.imu_latency_during_solve.count);
+  std::cout << "IMU samples " << s.imu_samples << " and " << l.imu_samples << ", back-end calls "
+            << s.backend_calls << " and " << l.backend_calls << ", outputs " << s.imu_latency.count
+            << " and " << l.imu_latency.count << ", during a solve "
+            << l.imu_latency_during_solve.count << "; " << bytes(long_run) << " bytes\n";
+}
+
 // A source that fails part-way: the error reaches the caller and every thread stops.
 class FailingSource : public MeasurementSource {
  public:

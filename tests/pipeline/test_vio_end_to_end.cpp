@@ -149,7 +149,8 @@ TEST(VioEndToEnd, StreamedOutputsEqualTheKeptRows) {
   EXPECT_TRUE(streamed.trajectory.empty());
   EXPECT_TRUE(streamed.states.empty());
   EXPECT_TRUE(streamed.imu_rate.empty());
-  EXPECT_TRUE(streamed.modules.front().frontend_ms.empty());
+  // The timing statistics are kept either way (a fixed size).
+  EXPECT_EQ(streamed.modules.front().frontend_ms.count(), kept.modules.front().frontend_ms.count());
   EXPECT_EQ(streamed.modules.front().frames_received, kept.modules.front().frames_received);
   ASSERT_EQ(estimates.size(), kept.states.size());
   for (std::size_t k = 0; k < estimates.size(); ++k) {

@@ -12,6 +12,7 @@
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/coordinator/coordinator.h"
+#include "vinsm/core/running_stats.h"
 #include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/imu/imu_types.h"
 
@@ -48,14 +49,17 @@ struct EstimatorStats {
   int initializations = 0;
   int resets = 0;
   std::vector<ModuleBackendStats> modules;
-  std::vector<double> solver_ms;  ///< wall time of every solve (incl. marginalization)
-  /// Wall time of every window slide (Schur complement of the oldest frame, or a dropped
+  RunningStats solver_ms;       ///< wall time (ms) of every solve (incl. marginalization)
+  double last_solver_ms = 0.0;  ///< the latest of them (progress lines)
+  /// Wall time (ms) of every window slide (Schur complement of the oldest frame, or a dropped
   /// frame taken out of the prior); part of solver_ms.
-  std::vector<double> marginalization_ms;
-  std::vector<double> ceres_ms;        ///< time inside ceres::Solve, per solve
-  std::vector<int> solver_iterations;  ///< Ceres iterations per solve (without iteration 0)
+  RunningStats marginalization_ms;
+  RunningStats ceres_ms;           ///< time (ms) inside ceres::Solve, per solve
+  RunningStats solver_iterations;  ///< Ceres iterations per solve (without iteration 0)
   /// Frames inserted with WindowSolve::kDeferred while initialized (no solve, no output).
   int deferred_solves = 0;
+  /// Heap bytes these statistics own: `modules` only, so constant over a run (issue 23).
+  std::size_t HeapBytes() const { return modules.capacity() * sizeof(ModuleBackendStats); }
 };
 
 /// Whether Estimator::AddFrame optimizes the window for the frame (kNow), or only inserts it,

@@ -5,6 +5,7 @@
 #include <functional>
 #include <vector>
 
+#include "vinsm/core/running_stats.h"
 #include "vinsm/imu/imu_types.h"
 #include "vinsm/pipeline/vio_runner.h"
 
@@ -37,7 +38,8 @@ struct RealtimeOptions {
   std::function<void(std::int64_t t_ns, const ImuState&)> imu_output;
 };
 
-/// Nearest-rank percentiles of a latency sample, milliseconds.
+/// Nearest-rank percentiles of a latency sample, milliseconds (from a RunningStats: p50 and
+/// p99 within RunningStats::RelativeError(), max exact).
 struct LatencyStats {
   std::size_t count = 0;
   double p50_ms = 0.0;
@@ -71,6 +73,8 @@ struct RealtimeStats {
   double backend_busy_s = 0.0;  ///< wall time spent in them
   double max_release_late_ms = 0.0;  ///< worst delay of the player behind the sensor schedule
   bool imu_thread_priority_granted = false;  ///< both threads ran with imu_thread_priority
+  /// Heap bytes these statistics own: `modules` only, constant over a run (issue 23).
+  std::size_t HeapBytes() const { return modules.capacity() * sizeof(ModuleRealtimeStats); }
 };
 
 struct RealtimeRunResult {
@@ -92,7 +96,7 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
                                  const EstimatorConfig& config, const RunOptions& options = {},
                                  const RealtimeOptions& realtime = {});
 
-/// Nearest-rank p50 / p99 / max of `ms` (taken by value: it is sorted).
-LatencyStats SummarizeLatency(std::vector<double> ms);
+/// Nearest-rank p50 / p99 (RunningStats::Percentile, within its 1 % bound) and exact max of `ms`.
+LatencyStats SummarizeLatency(const RunningStats& ms);
 
 }  // namespace vinsm

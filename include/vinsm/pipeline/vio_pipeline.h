@@ -1,7 +1,6 @@
 #pragma once
 
 #include <atomic>
-#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <deque>
@@ -18,6 +17,7 @@
 #include "vinsm/config/rig_config.h"
 #include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/imu/imu_propagator.h"
+#include "vinsm/pipeline/backend_busy.h"
 #include "vinsm/pipeline/bounded_queue.h"
 #include "vinsm/pipeline/frontend_stage.h"
 #include "vinsm/pipeline/realtime_runner.h"
@@ -87,12 +87,6 @@ enum class FrontendKind {
   kParallelImages,  ///< ParallelFrontend: one thread per module, frames to a back-end queue
 };
 
-/// A stretch of wall time the back end spent inside the estimator for a frame.
-struct BusyInterval {
-  std::chrono::steady_clock::time_point begin;
-  std::chrono::steady_clock::time_point end;
-};
-
 /// The whole estimator as one object (docs/DESIGN.md, "Data flow"): the module selection, the
 /// front ends and the coordinator, the Estimator, the IMU-rate output, the recording of the
 /// RunResult and the feedback from the back end to the coordinator (window span, current
@@ -149,8 +143,9 @@ class VioPipeline {
   }
   /// Per-module counts of the concurrent stages (frames_released is the feeder's).
   std::vector<ModuleRealtimeStats> RealtimeCounts() const;
-  /// Back-end busy intervals, chronological; read after RunBackend returned.
-  const std::vector<BusyInterval>& busy() const { return busy_; }
+  /// The back end's busy intervals (RunBackend) and the IMU-rate outputs classified against
+  /// them (the IMU-propagation thread calls Classify); read the totals after RunBackend returned.
+  BackendBusyLog& busy() { return busy_; }
 
   /// The IMU-rate output (one thread: the IMU-rate thread, or the sequential feeder): the
   /// latest estimate propagated to `sample`; records the row and calls on_imu_rate. Null
@@ -193,7 +188,7 @@ class VioPipeline {
   std::vector<int> dropped_backend_;  // under the coordinator mutex (front-end sink)
   std::vector<int> to_backend_;       // back-end thread
   std::vector<double> t_d_;           // back-end thread: each module's current t_d (s)
-  std::vector<BusyInterval> busy_;    // back-end thread
+  BackendBusyLog busy_;               // back-end thread opens and closes, IMU thread classifies
   std::function<void(const TrackedFrame&)> backend_tap_;
   std::unique_ptr<ParallelFrontend> parallel_;
 };

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -9,6 +10,7 @@
 #include "vinsm/config/estimator_config.h"
 #include "vinsm/config/rig_config.h"
 #include "vinsm/coordinator/coordinator.h"
+#include "vinsm/core/running_stats.h"
 #include "vinsm/frontend/frame_measurement.h"
 #include "vinsm/io/measurement_source.h"
 #include "vinsm/io/trajectory.h"
@@ -18,13 +20,15 @@ namespace vinsm {
 /// Front-end and coordinator counters of one module over a run (summary.json `cameras`).
 struct ModuleRunStats {
   std::string id;
-  int frames_received = 0;               ///< frames its front end processed
-  int frames_forwarded = 0;              ///< insert or attach decisions of the coordinator
-  int frames_dropped = 0;                ///< dropped by the coordinator's frame priority
-  double features_sum = 0.0;             ///< features tracked, summed over received frames
-  std::vector<double> frontend_ms{};     ///< front-end wall time of every received frame
-  std::vector<double> coordinator_ms{};  ///< coordinator decision time of every received frame
+  int frames_received = 0;        ///< frames its front end processed
+  int frames_forwarded = 0;       ///< insert or attach decisions of the coordinator
+  int frames_dropped = 0;         ///< dropped by the coordinator's frame priority
+  double features_sum = 0.0;      ///< features tracked, summed over received frames
+  RunningStats frontend_ms{};     ///< front-end wall time (ms) of every received frame
+  RunningStats coordinator_ms{};  ///< coordinator decision time (ms) of every received frame
   double MeanFeatures() const { return frames_received ? features_sum / frames_received : 0.0; }
+  /// Heap bytes these statistics own: the id only, constant over a run (issue 23).
+  std::size_t HeapBytes() const { return id.capacity() + 1; }
   /// Counts one received frame of this module and the coordinator's decision on it.
   void Count(const FrameMeasurement& m, FrameAction action);
 };
@@ -57,9 +61,9 @@ struct RunOptions {
   /// run on the back-end and the IMU-propagation thread: keep them quick.
   std::function<void(const backend::FrameEstimate&)> on_estimate;
   std::function<void(const StampedPose&)> on_imu_rate;
-  /// false leaves RunResult's per-row outputs (trajectory, states, imu_rate, per-frame
-  /// front-end and coordinator times) empty, so memory does not grow with the run length
-  /// (docs/BENCHMARKS.md, "Soak"); counters and calibration are still filled.
+  /// false leaves RunResult's per-row outputs (trajectory, states, imu_rate) empty, so memory
+  /// does not grow with the run length (docs/BENCHMARKS.md, "Soak"); counters, the timing
+  /// statistics (fixed-size RunningStats) and calibration are still filled.
   bool keep_rows = true;
 };
 
