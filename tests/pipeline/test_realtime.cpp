@@ -217,9 +217,28 @@ class CutSource : public MeasurementSource {
   std::optional<std::int64_t> start_;
 };
 
+// The first 4 s of ci_flight (initialized after about 1 s): a third of the Realtime fixture's
+// rendering, which dominates under ThreadSanitizer.
+class RealtimeShort : public ::testing::Test {
+ protected:
+  static constexpr double kShortS = 4.0;
+  static void SetUpTestSuite() {
+    Dir() = testing::MakeTempDir("realtime_short");
+    sim::SimOptions options;
+    options.out_dir = Dir();
+    options.overwrite = true;
+    options.duration_s = kShortS;
+    sim::RunSimulation(sim::LoadScenario("ci_flight"), options);
+  }
+  static std::string& Dir() {
+    static std::string dir;
+    return dir;
+  }
+};
+
 // Issue 23: the real-time statistics (latencies, busy intervals) are kept online in a fixed
-// size: playing 10x more data leaves their memory unchanged. At 6x speed (about 2 s).
-TEST_F(Realtime, TenTimesLongerPlaybackKeepsTheStatisticsSize) {
+// size: playing 10x more data leaves their memory unchanged. At 6x speed (under a second).
+TEST_F(RealtimeShort, TenTimesLongerPlaybackKeepsTheStatisticsSize) {
   const RigConfig rig = ResolveRigForDataset(Dir(), "");
   const EstimatorConfig config = LoadEstimatorConfig(Dir() + "/estimator.yaml");
   RealtimeOptions realtime;
@@ -236,8 +255,8 @@ TEST_F(Realtime, TenTimesLongerPlaybackKeepsTheStatisticsSize) {
     for (const ModuleRunStats& m : r.run.modules) n += sizeof(m) + m.HeapBytes();
     return n;
   };
-  const RealtimeRunResult short_run = play(0.1 * kDurationS);
-  const RealtimeRunResult long_run = play(kDurationS);
+  const RealtimeRunResult short_run = play(0.1 * kShortS);
+  const RealtimeRunResult long_run = play(kShortS);
   EXPECT_EQ(bytes(long_run), bytes(short_run));
   EXPECT_TRUE(long_run.run.imu_rate.empty());
   const RealtimeStats& s = short_run.realtime;
