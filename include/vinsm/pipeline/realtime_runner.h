@@ -5,6 +5,7 @@
 #include <functional>
 #include <vector>
 
+#include "vinsm/core/running_stats.h"
 #include "vinsm/imu/imu_types.h"
 #include "vinsm/pipeline/vio_runner.h"
 
@@ -68,7 +69,8 @@ struct ImuRateCounts {
   double max_estimate_lag_s = 0.0;
 };
 
-/// Nearest-rank percentiles of a latency sample, milliseconds.
+/// Nearest-rank percentiles of a latency sample, milliseconds (from a RunningStats: p50 and
+/// p99 within RunningStats::RelativeError(), max exact).
 struct LatencyStats {
   std::size_t count = 0;
   double p50_ms = 0.0;
@@ -107,6 +109,8 @@ struct RealtimeStats {
   QueueStats backend_imu;                    ///< player -> back end, IMU (drop oldest)
   QueueStats backend_frames;  ///< front ends -> back end (drop oldest: dropped_overload_backend)
   ImuRateCounts imu_rate;
+  /// Heap bytes these statistics own: `modules` only, constant over a run (issue 23).
+  std::size_t HeapBytes() const { return modules.capacity() * sizeof(ModuleRealtimeStats); }
 };
 
 struct RealtimeRunResult {
@@ -128,7 +132,7 @@ RealtimeRunResult RunVioRealtime(MeasurementSource* source, const RigConfig& rig
                                  const EstimatorConfig& config, const RunOptions& options = {},
                                  const RealtimeOptions& realtime = {});
 
-/// Nearest-rank p50 / p99 / max of `ms` (taken by value: it is sorted).
-LatencyStats SummarizeLatency(std::vector<double> ms);
+/// Nearest-rank p50 / p99 (RunningStats::Percentile, within its 1 % bound) and exact max of `ms`.
+LatencyStats SummarizeLatency(const RunningStats& ms);
 
 }  // namespace vinsm
