@@ -3,11 +3,13 @@
 // long dataset, sampling the process's resident memory and the estimator's buffers every SAMPLE_S
 // seconds of sensor time. Not a Google Benchmark: one run, a CSV and a summary.
 //
-//   bench_soak run|stream DATASET_DIR OUT.csv [SAMPLE_S (10)]
+//   bench_soak run|stream|realtime DATASET_DIR OUT.csv [SAMPLE_S (10)]
 //
 // run: RunVio, as `vinsm run` does; it returns every pose, state and IMU-rate row, so its memory
 // grows with the run by design. stream: RunVio with RunOptions::keep_rows off and the outputs
-// streamed to callbacks, as a deployment consumes them.
+// streamed to callbacks, as a deployment consumes them. realtime: the same through
+// RunVioRealtime at sensor rate (the threads and bounded queues of `vinsm run --realtime`), with
+// its queue high-water marks, drops and IMU-rate latency.
 //
 // CSV columns: sensor_s (since the first estimate), wall_s, rss_mb, hwm_mb (peak), the
 // estimator's window_frames, features, imu_samples and pending_frames, frames_processed.
@@ -18,6 +20,7 @@
 #include <exception>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -31,6 +34,7 @@
 #include "vinsm/eval/evaluate.h"
 #include "vinsm/io/asl.h"
 #include "vinsm/io/trajectory.h"
+#include "vinsm/pipeline/realtime_runner.h"
 #include "vinsm/pipeline/vio_runner.h"
 
 namespace {
@@ -88,6 +92,7 @@ struct Outcome {
   std::size_t guard_warnings = 0;
   double wall_s = 0.0;
   std::size_t kept_bytes = 0;  // rows the run returns (capacity)
+  std::optional<vinsm::RealtimeStats> realtime;
 };
 
 Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
@@ -95,7 +100,7 @@ Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig
   vinsm::RunOptions options;
   options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
   vinsm::RunResult r = vinsm::RunVio(source, rig, config, options);
-  Outcome out{r.backend, r.trajectory, r.imu_rate.size(), r.input.Total(), r.wall_s, 0};
+  Outcome out{r.backend, r.trajectory, r.imu_rate.size(), r.input.Total(), r.wall_s, 0, {}};
   out.kept_bytes = (r.trajectory.capacity() + r.imu_rate.capacity()) * sizeof(vinsm::StampedPose) +
                    r.states.capacity() * sizeof(vinsm::backend::FrameEstimate);
   return out;
@@ -121,12 +126,61 @@ Outcome StreamMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig
   return out;
 }
 
+// StreamMode's options through the real-time driver at sensor rate. on_estimate and after_frame
+// run on the back-end thread, on_imu_rate on the IMU-propagation thread; both are joined before
+// RunVioRealtime returns.
+Outcome RealtimeMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
+                     const vinsm::EstimatorConfig& config, Sampler* sampler) {
+  Outcome out;
+  vinsm::RunOptions options;
+  options.keep_rows = false;
+  options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
+  options.on_estimate = [&](const vinsm::backend::FrameEstimate& e) {
+    out.trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
+  };
+  options.on_imu_rate = [&](const vinsm::StampedPose&) { ++out.imu_rate_rows; };
+  const vinsm::RealtimeRunResult r = vinsm::RunVioRealtime(source, rig, config, options);
+  out.backend = r.run.backend;
+  out.guard_warnings = r.run.input.Total();
+  out.wall_s = r.run.wall_s;
+  out.kept_bytes = out.trajectory.capacity() * sizeof(vinsm::StampedPose);
+  out.realtime = r.realtime;
+  return out;
+}
+
+// The real-time driver's queues, drops and latency (RealtimeStats).
+void PrintRealtime(const vinsm::RealtimeStats& rt, const vinsm::RigConfig& rig) {
+  const auto queue = [](const char* name, const vinsm::QueueStats& q) {
+    std::cout << fmt::format("queue {}: most held {} of {}, dropped {}\n", name, q.high_water,
+                             q.capacity, q.dropped);
+  };
+  queue("read_ahead", rt.read_ahead);
+  queue("imu_output", rt.imu_output);
+  queue("backend_imu", rt.backend_imu);
+  queue("backend_frames", rt.backend_frames);
+  for (std::size_t m = 0; m < rt.modules.size(); ++m) {
+    const vinsm::ModuleRealtimeStats& c = rt.modules[m];
+    std::cout << fmt::format(
+        "camera {}: released {}, dropped behind its front end {}, behind the back end {}, "
+        "to the back end {}\n",
+        rig.modules[m].id, c.frames_released, c.dropped_overload_frontend,
+        c.dropped_overload_backend, c.frames_to_backend);
+  }
+  std::cout << fmt::format(
+      "IMU samples {}, without estimate {}; IMU-rate latency p50 {:.3f} ms, p99 {:.3f} ms, max "
+      "{:.3f} ms; stale estimates {}, estimate lag up to {:.3f} s; back end busy {:.0f} s in {} "
+      "calls; player late up to {:.1f} ms\n",
+      rt.imu_samples, rt.imu_without_estimate, rt.imu_latency.p50_ms, rt.imu_latency.p99_ms,
+      rt.imu_latency.max_ms, rt.imu_rate.stale_estimates, rt.imu_rate.max_estimate_lag_s,
+      rt.backend_busy_s, rt.backend_calls, rt.max_release_late_ms);
+}
+
 int Run(int argc, char** argv) {
-  if (argc < 4 || (std::string(argv[1]) != "run" && std::string(argv[1]) != "stream")) {
-    std::cerr << "usage: bench_soak run|stream DATASET_DIR OUT.csv [SAMPLE_S]\n";
+  const std::string mode = argc > 1 ? argv[1] : "";
+  if (argc < 4 || (mode != "run" && mode != "stream" && mode != "realtime")) {
+    std::cerr << "usage: bench_soak run|stream|realtime DATASET_DIR OUT.csv [SAMPLE_S]\n";
     return 2;
   }
-  const bool stream = std::string(argv[1]) == "stream";
   const std::string dir = argv[2];
   const double sample_s = argc > 4 ? std::atof(argv[4]) : 10.0;
   if (!(sample_s > 0.0)) throw vinsm::Error("bench_soak: SAMPLE_S must be > 0");
@@ -135,8 +189,9 @@ int Run(int argc, char** argv) {
   auto source = vinsm::OpenAslDataset(dir, rig);
 
   Sampler sampler(sample_s);
-  const Outcome r = stream ? StreamMode(source.get(), rig, config, &sampler)
-                           : RunVioMode(source.get(), rig, config, &sampler);
+  const Outcome r = mode == "stream"     ? StreamMode(source.get(), rig, config, &sampler)
+                    : mode == "realtime" ? RealtimeMode(source.get(), rig, config, &sampler)
+                                         : RunVioMode(source.get(), rig, config, &sampler);
   const auto [rss_end, hwm_end] = ResidentMb();
   const std::vector<Sample>& samples = sampler.samples();
   if (samples.empty()) throw vinsm::Error("bench_soak: the estimator never initialized");
@@ -196,6 +251,7 @@ int Run(int argc, char** argv) {
       "max over {} samples: window {} frames, {} landmarks, IMU buffer {} samples, {} pending "
       "frames\n",
       samples.size(), max_window, max_features, max_imu, max_pending);
+  if (r.realtime) PrintRealtime(*r.realtime, rig);
   return 0;
 }
 

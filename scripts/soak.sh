@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Soak run (issue 9, docs/BENCHMARKS.md "Soak"): a 10-minute simulated flight through the
+# Soak run (issues 9 and 23, docs/BENCHMARKS.md "Soak"): a 10-minute simulated flight through the
 # sequential pipeline (image decode, input guard, three front ends, coordinator, back end, IMU-rate
 # output), sampling resident memory and the estimator's buffers (bench/bench_soak.cpp).
 # The flight is ci_flight's rig and room with its 25.5 s loop repeated (yaw +70 deg per loop so
@@ -12,7 +12,8 @@
 #   BUILD [build]         a Release build with bench_soak (VINSM_BUILD_BENCHMARKS)
 #   DURATION [600]        flight length, s
 #   SAMPLE_S [10]         sampling period, s of sensor time
-#   MODES ["stream run"]  bench_soak modes to run (see bench/bench_soak.cpp), and `node`:
+#   MODES ["stream run"]  bench_soak modes to run (stream, run, realtime: bench/bench_soak.cpp;
+#                         realtime plays the flight at sensor rate, 10 min for 10 min), and `node`:
 #                         vinsm_node on a private roscore fed by `rosbag play` of the flight's bag
 #                         (ROS 1; node RSS sampled every SAMPLE_S s of wall time, both odometry
 #                         topics recorded and evaluated), files node.csv, summary_node.txt
