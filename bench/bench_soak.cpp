@@ -106,44 +106,44 @@ Outcome RunVioMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig
   return out;
 }
 
-// RunVio with keep_rows off: the outputs are streamed to callbacks, of which only the
-// camera-rate poses are kept (for the ATE, 64 B per frame).
+// keep_rows off: the outputs are streamed to callbacks, of which only the camera-rate poses are
+// kept in `out` (for the ATE, 64 B per frame). In real time on_estimate and after_frame run on
+// the back-end thread, on_imu_rate on the IMU-propagation thread; both are joined before the
+// run returns.
+vinsm::RunOptions StreamingOptions(Outcome* out, Sampler* sampler) {
+  vinsm::RunOptions options;
+  options.keep_rows = false;
+  options.after_frame = [sampler](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
+  options.on_estimate = [out](const vinsm::backend::FrameEstimate& e) {
+    out->trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
+  };
+  options.on_imu_rate = [out](const vinsm::StampedPose&) { ++out->imu_rate_rows; };
+  return options;
+}
+
+// The outcome of a streamed run, from its RunResult.
+void Finish(const vinsm::RunResult& r, Outcome* out) {
+  out->backend = r.backend;
+  out->guard_warnings = r.input.Total();
+  out->wall_s = r.wall_s;
+  out->kept_bytes = out->trajectory.capacity() * sizeof(vinsm::StampedPose);
+}
+
+// RunVio, streamed.
 Outcome StreamMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
                    const vinsm::EstimatorConfig& config, Sampler* sampler) {
   Outcome out;
-  vinsm::RunOptions options;
-  options.keep_rows = false;
-  options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
-  options.on_estimate = [&](const vinsm::backend::FrameEstimate& e) {
-    out.trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
-  };
-  options.on_imu_rate = [&](const vinsm::StampedPose&) { ++out.imu_rate_rows; };
-  const vinsm::RunResult r = vinsm::RunVio(source, rig, config, options);
-  out.backend = r.backend;
-  out.guard_warnings = r.input.Total();
-  out.wall_s = r.wall_s;
-  out.kept_bytes = out.trajectory.capacity() * sizeof(vinsm::StampedPose);
+  Finish(vinsm::RunVio(source, rig, config, StreamingOptions(&out, sampler)), &out);
   return out;
 }
 
-// StreamMode's options through the real-time driver at sensor rate. on_estimate and after_frame
-// run on the back-end thread, on_imu_rate on the IMU-propagation thread; both are joined before
-// RunVioRealtime returns.
+// The same through the real-time driver at sensor rate.
 Outcome RealtimeMode(vinsm::MeasurementSource* source, const vinsm::RigConfig& rig,
                      const vinsm::EstimatorConfig& config, Sampler* sampler) {
   Outcome out;
-  vinsm::RunOptions options;
-  options.keep_rows = false;
-  options.after_frame = [&](const vinsm::backend::Estimator& e) { sampler->AfterFrame(e); };
-  options.on_estimate = [&](const vinsm::backend::FrameEstimate& e) {
-    out.trajectory.push_back({vinsm::NsToSec(e.t_ns), vinsm::Pose3(e.state.q, e.state.p)});
-  };
-  options.on_imu_rate = [&](const vinsm::StampedPose&) { ++out.imu_rate_rows; };
-  const vinsm::RealtimeRunResult r = vinsm::RunVioRealtime(source, rig, config, options);
-  out.backend = r.run.backend;
-  out.guard_warnings = r.run.input.Total();
-  out.wall_s = r.run.wall_s;
-  out.kept_bytes = out.trajectory.capacity() * sizeof(vinsm::StampedPose);
+  const vinsm::RealtimeRunResult r =
+      vinsm::RunVioRealtime(source, rig, config, StreamingOptions(&out, sampler));
+  Finish(r.run, &out);
   out.realtime = r.realtime;
   return out;
 }

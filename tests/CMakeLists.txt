@@ -11,6 +11,19 @@ function(vinsm_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
+# vinsm_discovered_tests_properties(<target> <property> <value> ...): set_tests_properties on
+# every case of <target>. The cases are known only once gtest_discover_tests has listed them, at
+# ctest time, so this writes a script that ctest includes then (<target>_TESTS lists them).
+function(vinsm_discovered_tests_properties target)
+  set(script ${CMAKE_CURRENT_BINARY_DIR}/${target}_properties.cmake)
+  string(REPLACE ";" " " properties "${ARGN}")
+  file(WRITE ${script}
+       "if(${target}_TESTS)\n"
+       "  set_tests_properties(\${${target}_TESTS} PROPERTIES ${properties})\n"
+       "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${script})
+endfunction()
+
 vinsm_add_test(test_core SOURCES core/test_geometry.cpp core/test_diagnostics.cpp
                core/test_running_stats.cpp)
 foreach(module camera config io io_ros2 imu eval sim io_rosbag backend frontend coordinator pipeline apps)

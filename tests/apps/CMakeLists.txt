@@ -3,9 +3,4 @@
 vinsm_add_test(test_solver_log SOURCES test_solver_log.cpp ${PROJECT_SOURCE_DIR}/apps/vinsm/solver_log.cpp
                LIBS glog::glog)
 target_include_directories(test_solver_log PRIVATE ${PROJECT_SOURCE_DIR}/apps/vinsm)
-set(solver_log_label_script ${CMAKE_CURRENT_BINARY_DIR}/test_solver_log_label.cmake)
-file(WRITE ${solver_log_label_script}
-     "if(test_solver_log_TESTS)\n"
-     "  set_tests_properties(\${test_solver_log_TESTS} PROPERTIES LABELS tsan)\n"
-     "endif()\n")
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${solver_log_label_script})
+vinsm_discovered_tests_properties(test_solver_log LABELS tsan)

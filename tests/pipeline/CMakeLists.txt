@@ -5,14 +5,9 @@ add_dependencies(test_pipeline vinsm_cli)
 
 # The concurrent pipeline, in its own (small) executable with the ctest label `tsan`, so a
 # -DVINSM_SANITIZE=thread build can build and run just these: `ctest -L tsan`. The label is
-# set at ctest time, once gtest_discover_tests has listed the cases (test_pipeline_threads_TESTS).
+# set at ctest time, once gtest_discover_tests has listed the cases.
 vinsm_add_test(test_pipeline_threads SOURCES test_parallel_frontend.cpp test_realtime.cpp)
-set(tsan_label_script ${CMAKE_CURRENT_BINARY_DIR}/test_pipeline_threads_label.cmake)
-file(WRITE ${tsan_label_script}
-     "if(test_pipeline_threads_TESTS)\n"
-     "  set_tests_properties(\${test_pipeline_threads_TESTS} PROPERTIES LABELS tsan)\n"
-     "endif()\n")
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${tsan_label_script})
+vinsm_discovered_tests_properties(test_pipeline_threads LABELS tsan)
 
 # Fault injection through the simulator and the measurement-stream wrapper (issue 9).
 vinsm_add_test(test_fault_injection SOURCES test_fault_injection.cpp)

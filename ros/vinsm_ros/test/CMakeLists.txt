@@ -12,11 +12,6 @@ target_include_directories(test_vinsm_ros_node SYSTEM PRIVATE ${_ros_include_dir
 add_dependencies(test_vinsm_ros_node vinsm_cli vinsm_node)
 # The node tests measure a live node against the wall clock (the overload case bounds the
 # IMU-rate ATE of a node that cannot keep up): they run alone, not next to a flight test of
-# `ctest -j`. Set at ctest time, once gtest_discover_tests has listed the cases.
-set(ros_serial_script ${CMAKE_CURRENT_BINARY_DIR}/test_vinsm_ros_node_serial.cmake)
-file(WRITE ${ros_serial_script}
-     "if(test_vinsm_ros_node_TESTS)\n"
-     "  set_tests_properties(\${test_vinsm_ros_node_TESTS} PROPERTIES RUN_SERIAL TRUE)\n"
-     "endif()\n")
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${ros_serial_script})
+# `ctest -j`.
+vinsm_discovered_tests_properties(test_vinsm_ros_node RUN_SERIAL TRUE)
 
