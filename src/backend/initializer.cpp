@@ -77,6 +77,13 @@ bool Initializer::TryInitialize() {
     align[k] = {T_r_b.q, T_r_b.p, k + 1 < frames.size() ? &pre[k] : nullptr};
   }
   const Eigen::Vector3d bg = SolveGyroBias(align);
+  // The HealthMonitor would reset such a state at once, after the bias had corrupted the
+  // velocities and gravity of the alignment; wait for better frames instead.
+  if (!(bg.norm() <= opt.init_max_gyro_bias)) {
+    return Reject(primary, 2, "gyro bias",
+                  fmt::format("gyroscope bias fit {:.3f} rad/s, at most {} allowed", bg.norm(),
+                              opt.init_max_gyro_bias));
+  }
   for (Preintegration& p : pre) p.Repropagate(Eigen::Vector3d::Zero(), bg);
   AlignmentOptions align_options;
   align_options.gravity_magnitude = s_.rig.imu.gravity_magnitude;

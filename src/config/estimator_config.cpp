@@ -89,6 +89,7 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"init_min_inliers", &B::init_min_inliers, ""},
       {"init_accel_bias_sigma", &B::init_accel_bias_sigma, "m/s^2"},
       {"init_gyro_bias_sigma", &B::init_gyro_bias_sigma, "rad/s"},
+      {"init_max_gyro_bias", &B::init_max_gyro_bias, "rad/s"},
       {"init_max_scale_change", &B::init_max_scale_change, ""},
       {"init_max_gravity_change_deg", &B::init_max_gravity_change_deg, "deg"},
       {"init_min_alignment_baseline_m", &B::init_min_alignment_baseline_m, "m"},
@@ -278,6 +279,7 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);
   check.Positive("backend.init_accel_bias_sigma", b.init_accel_bias_sigma);
   check.Positive("backend.init_gyro_bias_sigma", b.init_gyro_bias_sigma);
+  check.Positive("backend.init_max_gyro_bias", b.init_max_gyro_bias);
   check.Positive("backend.init_max_scale_change", b.init_max_scale_change);
   check.Positive("backend.init_max_gravity_change_deg", b.init_max_gravity_change_deg);
   check.NonNegative("backend.init_min_alignment_baseline_m", b.init_min_alignment_baseline_m);

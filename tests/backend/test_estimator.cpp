@@ -820,7 +820,9 @@ TEST(Estimator, InitializationReportNamesTheFailingCheck) {
   EXPECT_GT(c.best_parallax_deg, 2.0);
   EXPECT_GT(c.best_features, 20);
   EXPECT_GT(c.best_accel_excitation, 0.1);
-  EXPECT_TRUE(c.rejected_by == "alignment" || c.rejected_by == "consistency") << c.rejected_by;
+  EXPECT_TRUE(c.rejected_by == "alignment" || c.rejected_by == "consistency" ||
+              c.rejected_by == "gyro bias")
+      << c.rejected_by;
   EXPECT_FALSE(c.reason.empty());
   const std::string text = bad.init_report.Describe();
   EXPECT_NE(text.find("camera 'side'"), std::string::npos) << text;

@@ -54,6 +54,7 @@ void ExpectEqual(const EstimatorConfig& a, const EstimatorConfig& b) {
   EXPECT_EQ(x.estimate_extrinsic, y.estimate_extrinsic);
   EXPECT_EQ(x.estimate_td, y.estimate_td);
   EXPECT_EQ(x.depth_gate_m, y.depth_gate_m);
+  EXPECT_EQ(x.init_max_gyro_bias, y.init_max_gyro_bias);
   EXPECT_EQ(x.init_max_scale_change, y.init_max_scale_change);
   EXPECT_EQ(x.init_max_gravity_change_deg, y.init_max_gravity_change_deg);
   EXPECT_EQ(x.init_min_alignment_baseline_m, y.init_min_alignment_baseline_m);
@@ -121,6 +122,7 @@ EstimatorConfig RandomConfig(unsigned seed) {
   c.backend.estimate_extrinsic = true;
   c.backend.estimate_td = true;
   c.backend.depth_gate_m = u(rng);
+  c.backend.init_max_gyro_bias *= 1.0 + u(rng);
   c.backend.init_max_scale_change *= 1.0 + u(rng);
   c.backend.init_max_gravity_change_deg *= 1.0 + u(rng);
   c.backend.init_min_alignment_baseline_m *= 1.0 + u(rng);

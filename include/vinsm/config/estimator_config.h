@@ -77,6 +77,9 @@ struct BackendOptions {
   int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization
   double init_accel_bias_sigma = 0.3;  ///< prior on b_a (m/s^2) at initialization
   double init_gyro_bias_sigma = 0.02;  ///< prior on b_g (rad/s) around the aligned value
+  /// An initialization whose gyroscope-bias fit exceeds this is rejected (rad/s): a MEMS bias
+  /// is below ~0.05 rad/s, so a larger fit means a wrong relative rotation in the window.
+  double init_max_gyro_bias = 0.1;
   /// Monocular initialization: two successive alignments must agree this well on the metric
   /// distance between the frames they share (relative change) and on the gravity direction,
   /// over at least the baseline below (docs/BACKEND.md, "Initialization").
