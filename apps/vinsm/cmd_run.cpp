@@ -458,6 +458,31 @@ void WriteSummary(const RunResult& r, const RealtimeStats* rt, const SolverLogCo
   }
   json.Key("initializations");
   json.Int(r.backend.initializations);
+  // The first initialization: static (at rest, from the IMU) or dynamic (visual motion), its
+  // state time and the cameras it used; then the zero-velocity updates (docs/BACKEND.md, "Rest").
+  json.Key("initialization");
+  json.BeginObject(true);
+  const backend::InitializationEvent& init = r.backend.first_initialization;
+  json.Key("path");
+  json.String(!init.done ? "none" : init.at_rest ? "static" : "dynamic");
+  json.Key("t_s");
+  json.Double(init.done ? NsToSec(init.t_ns) : 0.0);
+  json.Key("cameras");
+  json.BeginArray(true);
+  for (std::size_t i = 0; i < r.modules.size() && i < 32; ++i) {
+    if (init.modules & (1u << i)) json.String(r.modules[i].id);
+  }
+  json.EndArray();
+  json.Key("static_initializations");
+  json.Int(r.backend.static_initializations);
+  json.EndObject();
+  json.Key("zupt");
+  json.BeginObject(true);
+  json.Key("states");
+  json.Int(r.backend.zupt_states);
+  json.Key("rest_periods");
+  json.Int(r.backend.rest_periods);
+  json.EndObject();
   json.Key("input_warnings");  // what the input guard dropped or flagged, by kind
   json.BeginObject(true);
   for (const auto& [kind, count] : r.input.Counts()) {

@@ -16,6 +16,7 @@
 #include "initializer.h"
 #include "marginalizer.h"
 #include "problem_builder.h"
+#include "rest_detector.h"
 #include "sliding_window.h"
 #include "vinsm/backend/factors/reprojection_factor.h"
 #include "vinsm/core/error.h"
@@ -203,6 +204,14 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
   sliding.EnsureImuIntervals();
   if (s.initialized) sliding.PredictState(frame);
   sliding.AddObservations(m, frame, 0.0);
+  if (s.config.backend.zupt) {
+    frame->at_rest = CheckRest(s, frame->t_ns).at_rest();
+    if (s.initialized && frame->at_rest) {
+      ++s.stats.zupt_states;
+      if (!s.last_state_at_rest) ++s.stats.rest_periods;
+    }
+    s.last_state_at_rest = frame->at_rest;
+  }
 
   if (!s.initialized) {
     if (static_cast<int>(s.window.size()) > s.config.backend.window_size) {
@@ -254,6 +263,7 @@ void Estimator::Impl::Reset() {
   s.initialized = false;
   initializer.Clear();
   s.last_solve_failed = false;
+  s.last_state_at_rest = false;
 }
 
 EstimatorState& EstimatorInternals::State(Estimator& estimator) { return estimator.impl_->s; }

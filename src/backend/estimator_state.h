@@ -64,6 +64,7 @@ struct Frame {
   double pose[7] = {0, 0, 0, 0, 0, 0, 1};
   double speed_bias[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   bool has_state = false;
+  bool at_rest = false;  ///< the platform rested at this state (RestCheck): ZUPT factor
   std::unique_ptr<Preintegration> to_next;
   std::int64_t to_next_t_ns = 0;  ///< end of to_next
   std::vector<FeatureKey> keys;   ///< features observed in this state
@@ -118,6 +119,7 @@ struct EstimatorState {
   std::optional<FrameEstimate> reset_anchor;
   std::optional<FrameEstimate> last_output;
   bool last_solve_failed = false;
+  bool last_state_at_rest = false;  ///< the latest inserted state was at rest (rest periods)
   std::int64_t next_frame_id = 0;
   int last_active_features = 0;
   EstimatorStats stats;

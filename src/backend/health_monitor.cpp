@@ -81,7 +81,8 @@ bool HealthMonitor::DetectFailure() {
     }
   }
   // Too few landmarks constrain the window for too long: it is IMU dead reckoning.
-  if (s_.last_active_features < b.failure_min_features) {
+  // (At rest the zero-velocity factors hold the window: a monocular rig has no landmark yet.)
+  if (s_.last_active_features < b.failure_min_features && !(b.zupt && newest.at_rest)) {
     if (few_features_since_ns_ < 0) few_features_since_ns_ = newest.t_ns;
     if (NsToSec(newest.t_ns - few_features_since_ns_) > b.failure_max_starved_s) {
       spdlog::warn("failure: fewer than {} landmarks for {:.1f} s", b.failure_min_features,

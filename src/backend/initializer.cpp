@@ -4,33 +4,89 @@
 #include <cmath>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "pnp.h"
+#include "rest_detector.h"
 #include "vinsm/backend/factors/bias_prior_factor.h"
 #include "vinsm/backend/factors/triangulation.h"
 #include "vinsm/backend/sfm_initialization.h"
 #include "vinsm/core/time.h"
 
 namespace vinsm::backend {
+namespace {
+
+std::pair<int, double> SharedParallax(const Frame& a_frame, const Frame& b_frame) {
+  // Mean parallax of the features two frames share (as IsKeyframe measures it), in degrees.
+  const auto& a = a_frame.own;
+  const auto& b = b_frame.own;
+  double sum = 0.0;
+  int common = 0;
+  for (auto i = a.begin(), j = b.begin(); i != a.end() && j != b.end();) {
+    if (i->first < j->first) {
+      ++i;
+    } else if (j->first < i->first) {
+      ++j;
+    } else {
+      sum += (i->second - j->second).norm();
+      ++common;
+      ++i;
+      ++j;
+    }
+  }
+  return {common, common > 0 ? std::atan(sum / common) * 180.0 / M_PI : 0.0};
+}
+
+std::string DescribeRest(const RestCheck& r) {
+  if (!r.imu_covered) return "the IMU does not cover the rest window yet";
+  if (!r.imu_still) {
+    return fmt::format(
+        "IMU not at rest (specific force std {:.3f} m/s^2, rate std {:.4f} rad/s, mean rate "
+        "{:.4f} rad/s, |mean specific force| {:.3f} m/s^2)",
+        r.accel_std, r.gyro_std, r.mean_gyro.norm(), r.mean_accel.norm());
+  }
+  if (r.voting_cameras == 0) return "no camera tracks enough features across the rest window";
+  return fmt::format("{} of {} camera(s) see the features move (median up to {:.2f} px)",
+                     r.moving_cameras, r.voting_cameras, r.max_disparity_px);
+}
+
+}  // namespace
 
 bool Initializer::TryInitialize() {
   const BackendOptions& opt = s_.config.backend;
-  // The initializing camera: the stereo / RGB-D module with the most frames in the window, or
-  // the monocular one with the most frames when the rig has no metric depth.
+  if (opt.static_init && TryStaticInitialize()) return true;
+  // The initializing camera: among the stereo / RGB-D modules (or the monocular ones when the
+  // rig has no metric depth), the one whose first and last window frames share the most
+  // features, or for monocular cameras with enough of them, the one with the most parallax.
+  // The count of frames alone would keep choosing a camera that sees nothing (a black wall).
   const bool any_metric = std::any_of(s_.modules.begin(), s_.modules.end(),
                                       [](const auto& m) { return m->stereo || m->rgbd; });
   int primary = -1;
   int best = 0;
+  double best_score = -1.0;
   for (std::size_t m = 0; m < s_.modules.size(); ++m) {
     if (any_metric && !s_.modules[m]->stereo && !s_.modules[m]->rgbd) continue;
-    const int n =
-        static_cast<int>(std::count_if(s_.window.begin(), s_.window.end(), [&](const auto& f) {
-          return f->module == static_cast<int>(m);
-        }));
-    if (n > best) {
+    const Frame* first = nullptr;
+    const Frame* last = nullptr;
+    int n = 0;
+    for (const auto& f : s_.window) {
+      if (f->module != static_cast<int>(m)) continue;
+      if (!first) first = f.get();
+      last = f.get();
+      ++n;
+    }
+    if (n == 0) continue;
+    const auto [common, parallax] = SharedParallax(*first, *last);
+    // Features shared first to last rank the cameras; past init_min_features a monocular
+    // camera ranks by parallax (the SfM's need), offset so it always beats a smaller count.
+    const double score = !any_metric && common >= opt.init_min_features
+                             ? 1e6 + parallax
+                             : static_cast<double>(common) + 1e-3 * n;
+    if (score > best_score) {
+      best_score = score;
       best = n;
       primary = static_cast<int>(m);
     }
@@ -103,13 +159,73 @@ bool Initializer::TryInitialize() {
     return Reject(primary, 3, "consistency", why);
   }
   ApplyInitialization(frames, align, v_r, g_r, bg);
-  spdlog::info("initialized at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
-               NsToSec(s_.window.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(),
-               bg.z());
+  spdlog::info(
+      "initialized (dynamic) at t = {:.3f} s from {} frames of '{}' (bg = [{:.4f} {:.4f} {:.4f}])",
+      NsToSec(s_.window.back()->t_ns), frames.size(), mod.calib.id, bg.x(), bg.y(), bg.z());
+  RecordSuccess(false, primary < 32 ? 1u << primary : 0u);
   sliding_.TriangulateFeatures();
   builder_.Solve();
   health_.RejectOutliers();
   return true;
+}
+
+// At rest the IMU alone gives the state (OpenVINS' StaticInitializer): the mean specific force
+// is -g in the body frame (roll and pitch), the mean rate is the gyro bias, the velocity is
+// zero, and every frame of the rest window has the newest frame's pose. Landmarks with a
+// stereo / depth measurement triangulate at once; monocular ones when motion brings parallax,
+// while zero-velocity factors hold the window still.
+bool Initializer::TryStaticInitialize() {
+  const BackendOptions& opt = s_.config.backend;
+  const std::int64_t t_ns = s_.window.back()->t_ns;
+  const RestCheck rest = CheckRest(s_, t_ns);
+  ++report_.static_attempts;
+  if (!rest.at_rest()) {
+    report_.static_reason = DescribeRest(rest);
+    spdlog::debug("static initialization at t = {:.3f} s: {}", NsToSec(t_ns),
+                  report_.static_reason);
+    return false;
+  }
+  std::vector<Frame*> frames;
+  for (const auto& f : s_.window) {
+    if (f->t_ns >= t_ns - SecToNs(opt.rest_window_s)) frames.push_back(f.get());
+  }
+  const Eigen::Vector3d g_b = -rest.mean_accel.normalized() * s_.rig.imu.gravity_magnitude;
+  const std::vector<AlignmentFrame> align(
+      frames.size(), {Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), nullptr});
+  const std::vector<Eigen::Vector3d> v_r(frames.size(), Eigen::Vector3d::Zero());
+  ApplyInitialization(frames, align, v_r, g_b, rest.mean_gyro);
+  for (const auto& f : s_.window) f->at_rest = true;
+  ++s_.stats.rest_periods;
+  s_.last_state_at_rest = true;
+  const Eigen::Vector3d& bg = rest.mean_gyro;
+  spdlog::info(
+      "initialized (static) at t = {:.3f} s: at rest over {} IMU samples (specific force std "
+      "{:.3f} m/s^2, median feature motion {:.2f} px over {} camera(s)), bg = [{:.4f} {:.4f} "
+      "{:.4f}]",
+      NsToSec(t_ns), rest.samples, rest.accel_std, rest.max_disparity_px, rest.voting_cameras,
+      bg.x(), bg.y(), bg.z());
+  RecordSuccess(true, rest.still_modules);
+  sliding_.TriangulateFeatures();
+  builder_.Solve();
+  health_.RejectOutliers();
+  return true;
+}
+
+void Initializer::RecordSuccess(bool at_rest, std::uint32_t modules) {
+  report_.path = at_rest ? "static" : "dynamic";
+  report_.t_ns = s_.window.back()->t_ns;
+  report_.initialized_by.clear();
+  for (std::size_t m = 0; m < s_.modules.size() && m < 32; ++m) {
+    if (modules & (1u << m)) report_.initialized_by.push_back(s_.modules[m]->calib.id);
+  }
+  InitializationEvent e;
+  e.done = true;
+  e.at_rest = at_rest;
+  e.t_ns = report_.t_ns;
+  e.modules = modules;
+  if (!s_.stats.first_initialization.done) s_.stats.first_initialization = e;
+  s_.stats.last_initialization = e;
+  if (at_rest) ++s_.stats.static_initializations;
 }
 
 bool Initializer::MetricCameraPoses(int module, const std::vector<Frame*>& frames,
@@ -173,6 +289,7 @@ bool Initializer::MonocularCameraPoses(const std::vector<Frame*>& frames,
   for (std::size_t k = 0; k < frames.size(); ++k) sfm[k].features = frames[k]->own;
   SfmOptions options;
   options.ransac_threshold = 1.0 / s_.modules[frames.front()->module]->focal0;
+  options.min_correspondences = s_.config.backend.init_min_features;
   const SfmResult result = SolveMonocularSfm(sfm, options);
   if (!result.ok) {
     spdlog::debug("monocular initialization: {}", result.failure);
@@ -317,27 +434,9 @@ InitializationReport::Camera& Initializer::ReportOf(int module) {
 void Initializer::RecordAttempt(int module, const std::vector<Frame*>& frames) {
   InitializationReport::Camera& c = ReportOf(module);
   ++c.attempts;
-  // Mean parallax of the features the first and last frame share (as IsKeyframe measures it).
-  const auto& a = frames.front()->own;
-  const auto& b = frames.back()->own;
-  double sum = 0.0;
-  int common = 0;
-  for (auto i = a.begin(), j = b.begin(); i != a.end() && j != b.end();) {
-    if (i->first < j->first) {
-      ++i;
-    } else if (j->first < i->first) {
-      ++j;
-    } else {
-      sum += (i->second - j->second).norm();
-      ++common;
-      ++i;
-      ++j;
-    }
-  }
+  const auto [common, parallax] = SharedParallax(*frames.front(), *frames.back());
   c.best_features = std::max(c.best_features, common);
-  if (common > 0) {
-    c.best_parallax_deg = std::max(c.best_parallax_deg, std::atan(sum / common) * 180.0 / M_PI);
-  }
+  c.best_parallax_deg = std::max(c.best_parallax_deg, parallax);
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   Eigen::Vector3d mean_sq = Eigen::Vector3d::Zero();
   int n = 0;
@@ -374,6 +473,10 @@ std::string InitializationReport::Describe() const {
         c.id, c.attempts, c.best_parallax_deg, c.best_features, c.best_accel_excitation,
         c.rejected_by.empty() ? "no check failed" : "rejected by the " + c.rejected_by + " check",
         c.reason.empty() ? "" : ": ", c.reason);
+  }
+  if (static_attempts > 0) {
+    os << fmt::format("static initialization: {} attempt(s); the latest: {}\n", static_attempts,
+                      static_reason);
   }
   return os.str();
 }

@@ -31,6 +31,10 @@ class Initializer {
 
  private:
   // Each returns false with the reason in *why.
+  /// The static path: at rest, the state from the IMU alone (docs/BACKEND.md, "Rest").
+  bool TryStaticInitialize();
+  /// Fills the report's path and cameras and the estimator's initialization statistics.
+  void RecordSuccess(bool at_rest, std::uint32_t modules);
   bool MetricCameraPoses(int module, const std::vector<Frame*>& frames, std::vector<Pose3>* T_c0_c,
                          std::string* why) const;
   bool MonocularCameraPoses(const std::vector<Frame*>& frames, std::vector<Pose3>* T_c0_c,

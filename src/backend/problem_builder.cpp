@@ -12,6 +12,7 @@
 
 #include "vinsm/backend/factors/depth_factor.h"
 #include "vinsm/backend/factors/reprojection_factor.h"
+#include "vinsm/backend/factors/zero_velocity_factor.h"
 
 namespace vinsm::backend {
 
@@ -62,6 +63,14 @@ void FeatureFactors(const Feature& feature, ModuleState& mod, const PoseManifold
   }
 }
 
+void AddZeroVelocityFactor(const EstimatorState& s, Frame* frame, std::vector<FactorSpec>* out) {
+  if (!s.config.backend.zupt || !frame->at_rest) return;
+  out->push_back({std::make_unique<ZeroVelocityFactor>(s.config.backend.zupt_velocity_sigma),
+                  nullptr,
+                  {frame->speed_bias},
+                  {nullptr}});
+}
+
 void ProblemBuilder::Solve() {
   std::vector<FactorSpec> specs;
   for (std::size_t i = 0; i + 1 < s_.window.size(); ++i) {
@@ -73,6 +82,7 @@ void ProblemBuilder::Solve() {
                      {a.pose, a.speed_bias, b.pose, b.speed_bias},
                      {}});
   }
+  for (const auto& f : s_.window) AddZeroVelocityFactor(s_, f.get(), &specs);
   s_.last_active_features = 0;
   for (auto& [key, feature] : s_.features) {
     feature.active = feature.has_depth &&

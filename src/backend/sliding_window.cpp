@@ -243,6 +243,9 @@ void SlidingWindow::TrimImuBuffer() {
   // Keep the samples needed to rebuild any interval of the window (and one before it).
   std::int64_t keep_from = s_.window.empty() ? s_.imu.back().t_ns - SecToNs(1.0)
                                              : s_.window.front()->t_ns - SecToNs(0.1);
+  // ... and the rest window before the newest sample (RestCheck).
+  keep_from =
+      std::min(keep_from, s_.imu.back().t_ns - SecToNs(s_.config.backend.rest_window_s + 0.1));
   // ... and, after a reset, the samples since the last estimate while they can still bridge it.
   if (s_.reset_anchor) {
     if (NsToSec(s_.imu.back().t_ns - s_.reset_anchor->t_ns) >

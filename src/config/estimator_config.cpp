@@ -87,12 +87,23 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"depth_gate_m", &B::depth_gate_m, "m"},
       {"init_min_frames", &B::init_min_frames, "frames"},
       {"init_min_inliers", &B::init_min_inliers, ""},
+      {"init_min_features", &B::init_min_features, ""},
       {"init_accel_bias_sigma", &B::init_accel_bias_sigma, "m/s^2"},
       {"init_gyro_bias_sigma", &B::init_gyro_bias_sigma, "rad/s"},
       {"init_max_gyro_bias", &B::init_max_gyro_bias, "rad/s"},
       {"init_max_scale_change", &B::init_max_scale_change, ""},
       {"init_max_gravity_change_deg", &B::init_max_gravity_change_deg, "deg"},
       {"init_min_alignment_baseline_m", &B::init_min_alignment_baseline_m, "m"},
+      {"rest_window_s", &B::rest_window_s, "s"},
+      {"rest_filter_s", &B::rest_filter_s, "s"},
+      {"rest_max_accel_std", &B::rest_max_accel_std, "m/s^2"},
+      {"rest_max_gyro_std", &B::rest_max_gyro_std, "rad/s"},
+      {"rest_max_gravity_error", &B::rest_max_gravity_error, "m/s^2"},
+      {"rest_max_disparity_px", &B::rest_max_disparity_px, "px"},
+      {"rest_min_features", &B::rest_min_features, ""},
+      {"static_init", &B::static_init, ""},
+      {"zupt", &B::zupt, ""},
+      {"zupt_velocity_sigma", &B::zupt_velocity_sigma, "m/s"},
       {"feature_sigma_px", &B::feature_sigma_px, "px"},
       {"min_depth_m", &B::min_depth_m, "m"},
       {"max_depth_m", &B::max_depth_m, "m"},
@@ -277,12 +288,26 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.Positive("backend.depth_gate_m", b.depth_gate_m);
   check.AtLeast("backend.init_min_frames", b.init_min_frames, 3);
   check.AtLeast("backend.init_min_inliers", b.init_min_inliers, 6);
+  check.AtLeast("backend.init_min_features", b.init_min_features, 8);
   check.Positive("backend.init_accel_bias_sigma", b.init_accel_bias_sigma);
   check.Positive("backend.init_gyro_bias_sigma", b.init_gyro_bias_sigma);
   check.Positive("backend.init_max_gyro_bias", b.init_max_gyro_bias);
   check.Positive("backend.init_max_scale_change", b.init_max_scale_change);
   check.Positive("backend.init_max_gravity_change_deg", b.init_max_gravity_change_deg);
   check.NonNegative("backend.init_min_alignment_baseline_m", b.init_min_alignment_baseline_m);
+  check.Positive("backend.rest_window_s", b.rest_window_s);
+  check.Positive("backend.rest_filter_s", b.rest_filter_s);
+  if (b.rest_filter_s > b.rest_window_s / 2) {
+    check.Fail("backend.rest_filter_s",
+               fmt::format("expected at most half of rest_window_s ({} s), got {}", b.rest_window_s,
+                           b.rest_filter_s));
+  }
+  check.Positive("backend.rest_max_accel_std", b.rest_max_accel_std);
+  check.Positive("backend.rest_max_gyro_std", b.rest_max_gyro_std);
+  check.Positive("backend.rest_max_gravity_error", b.rest_max_gravity_error);
+  check.NonNegative("backend.rest_max_disparity_px", b.rest_max_disparity_px);
+  check.AtLeast("backend.rest_min_features", b.rest_min_features, 1);
+  check.Positive("backend.zupt_velocity_sigma", b.zupt_velocity_sigma);
   check.Positive("backend.feature_sigma_px", b.feature_sigma_px);
   check.Positive("backend.min_depth_m", b.min_depth_m);
   check.Positive("backend.max_depth_m", b.max_depth_m);

@@ -45,8 +45,21 @@ struct ModuleBackendStats {
   int solves_td_free = 0;         ///< solves with t_d free
 };
 
+/// One initialization (summary.json `initialization`): its path and the cameras it used.
+struct InitializationEvent {
+  bool done = false;
+  bool at_rest = false;       ///< static (IMU at rest), else dynamic (visual motion)
+  std::int64_t t_ns = 0;      ///< state time of the newest window frame
+  std::uint32_t modules = 0;  ///< bit m: module m's frames initialized it (static: still voters)
+};
+
 struct EstimatorStats {
   int initializations = 0;
+  int static_initializations = 0;  ///< of which at rest (docs/BACKEND.md, "Rest")
+  InitializationEvent first_initialization;
+  InitializationEvent last_initialization;
+  int zupt_states = 0;   ///< window states inserted at rest (each gets a zero-velocity factor)
+  int rest_periods = 0;  ///< runs of consecutive inserted states at rest
   int resets = 0;
   std::vector<ModuleBackendStats> modules;
   RunningStats solver_ms;       ///< wall time (ms) of every solve (incl. marginalization)

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,15 @@ struct InitializationReport {
     std::string reason;  ///< that check's message
   };
   std::vector<Camera> cameras;  ///< in module order, only those tried
+  /// Static path (docs/BACKEND.md, "Rest"): attempts, and why the latest found no rest.
+  int static_attempts = 0;
+  std::string static_reason;
+  /// The latest successful initialization: "static" or "dynamic" (empty if none), the state
+  /// time of its newest frame and the cameras that initialized it (static: those that saw the
+  /// features stand still).
+  std::string path;
+  std::int64_t t_ns = 0;
+  std::vector<std::string> initialized_by;
 
   /// One line per camera, e.g. for the error when a run never initializes.
   std::string Describe() const;

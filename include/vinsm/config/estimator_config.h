@@ -72,9 +72,12 @@ struct BackendOptions {
   /// While free, t_d stays within this of the rig's given t_d (seconds): with a wrong,
   /// fixed extrinsic, t_d can absorb the error and run away (docs/BACKEND.md).
   double td_max_offset_s = 0.03;
-  double depth_gate_m = 0.3;           ///< depth factors disagreeing more than this are gated
-  int init_min_frames = 8;             ///< frames of the initializing camera before alignment
-  int init_min_inliers = 15;           ///< PnP inliers per frame pair during initialization
+  double depth_gate_m = 0.3;  ///< depth factors disagreeing more than this are gated
+  int init_min_frames = 8;    ///< frames of the initializing camera before alignment
+  int init_min_inliers = 15;  ///< PnP inliers per frame pair during initialization
+  /// Features a monocular camera's first and last window frames must share for its SfM (and to
+  /// be ranked by parallax when the initializing camera is chosen).
+  int init_min_features = 15;
   double init_accel_bias_sigma = 0.3;  ///< prior on b_a (m/s^2) at initialization
   double init_gyro_bias_sigma = 0.02;  ///< prior on b_g (rad/s) around the aligned value
   /// An initialization whose gyroscope-bias fit exceeds this is rejected (rad/s): a MEMS bias
@@ -86,6 +89,27 @@ struct BackendOptions {
   double init_max_scale_change = 0.03;
   double init_max_gravity_change_deg = 1.0;     ///< deg
   double init_min_alignment_baseline_m = 0.05;  ///< m
+  /// Rest (docs/BACKEND.md, "Rest"): the platform rests at a time when, over the rest_window_s
+  /// before it, the means of the specific force and of the angular rate over rest_filter_s
+  /// blocks vary less than these (norm of the per-axis standard deviations; the block means
+  /// remove rotor vibration, which reaches 1.4 m/s^2 per sample on EuRoC's pad), the specific
+  /// force is within rest_max_gravity_error of gravity, the mean rate is below
+  /// init_max_gyro_bias, and every camera tracking at least rest_min_features features across
+  /// that window sees them move less than rest_max_disparity_px (median). At least one camera
+  /// must vote: the IMU alone cannot tell rest from constant velocity.
+  double rest_window_s = 0.5;           ///< s
+  double rest_filter_s = 0.05;          ///< s
+  double rest_max_accel_std = 0.3;      ///< m/s^2
+  double rest_max_gyro_std = 0.05;      ///< rad/s
+  double rest_max_gravity_error = 0.5;  ///< m/s^2
+  double rest_max_disparity_px = 1.0;   ///< px at the camera focal
+  int rest_min_features = 10;
+  /// Static initialization: at rest, start at once from the IMU (roll and pitch from the mean
+  /// specific force, gyro bias from the mean rate, zero velocity) instead of waiting for motion.
+  bool static_init = true;
+  /// Zero-velocity update: a factor v = 0 on every window state at rest (OpenVINS' ZUPT).
+  bool zupt = true;
+  double zupt_velocity_sigma = 0.01;  ///< m/s
 
   double feature_sigma_px = 1.5;  ///< feature standard deviation (px at the focal; VINS-Mono)
   double min_depth_m = 0.1;       ///< depth range of a triangulated / measured feature (m)
