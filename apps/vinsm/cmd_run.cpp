@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/sinks/base_sink.h>
 #include <spdlog/spdlog.h>
 
@@ -399,6 +400,15 @@ void WriteTiming(const RunResult& r, JsonWriter* json) {
 }
 
 // `rt`: the real-time playback's stats (null in the sequential mode).
+// The cameras of the first initialization (bit m of its module mask: module m).
+std::vector<std::string> InitializingCameras(const RunResult& r) {
+  std::vector<std::string> ids;
+  for (std::size_t i = 0; i < r.modules.size() && i < 32; ++i) {
+    if (r.backend.first_initialization.modules & (1u << i)) ids.push_back(r.modules[i].id);
+  }
+  return ids;
+}
+
 void WriteSummary(const RunResult& r, const RealtimeStats* rt, const SolverLogCounts& solver_log,
                   const std::string& path) {
   JsonWriter json;
@@ -469,9 +479,7 @@ void WriteSummary(const RunResult& r, const RealtimeStats* rt, const SolverLogCo
   json.Double(init.done ? NsToSec(init.t_ns) : 0.0);
   json.Key("cameras");
   json.BeginArray(true);
-  for (std::size_t i = 0; i < r.modules.size() && i < 32; ++i) {
-    if (init.modules & (1u << i)) json.String(r.modules[i].id);
-  }
+  for (const std::string& id : InitializingCameras(r)) json.String(id);
   json.EndArray();
   json.Key("static_initializations");
   json.Int(r.backend.static_initializations);
@@ -480,6 +488,8 @@ void WriteSummary(const RunResult& r, const RealtimeStats* rt, const SolverLogCo
   json.BeginObject(true);
   json.Key("states");
   json.Int(r.backend.zupt_states);
+  json.Key("revoked");
+  json.Int(r.backend.zupt_revoked);
   json.Key("rest_periods");
   json.Int(r.backend.rest_periods);
   json.EndObject();
@@ -694,6 +704,11 @@ int RunRun(const RunArgs& args) {
       result.trajectory.size(), result.backend.initializations, result.backend.resets,
       solver_ms.mean(), solver_ms.Percentile(0.95), counted.span_s(), result.wall_s,
       result.wall_s > 0.0 ? counted.span_s() / result.wall_s : 0.0);
+  if (const backend::InitializationEvent& init = result.backend.first_initialization; init.done) {
+    std::cout << fmt::format("first initialization: {} at t = {:.3f} s from {}\n",
+                             init.at_rest ? "static (at rest)" : "dynamic", NsToSec(init.t_ns),
+                             fmt::join(InitializingCameras(result), ", "));
+  }
   std::cout << fmt::format("{:<10} {:>9} {:>10} {:>8} {:>13} {:>10} {:>14}\n", "module", "received",
                            "forwarded", "dropped", "marginalized", "discarded", "mean_features");
   for (std::size_t i = 0; i < result.modules.size(); ++i) {

@@ -205,10 +205,23 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
   if (s.initialized) sliding.PredictState(frame);
   sliding.AddObservations(m, frame, 0.0);
   if (s.config.backend.zupt) {
-    frame->at_rest = CheckRest(s, frame->t_ns).at_rest();
+    const RestCheck rest = CheckRest(s, frame->t_ns);
+    frame->at_rest = rest.at_rest();
     if (s.initialized && frame->at_rest) {
       ++s.stats.zupt_states;
       if (!s.last_state_at_rest) ++s.stats.rest_periods;
+    }
+    // Motion seen over the rest window may have begun anywhere in it: the states there lose
+    // their zero-velocity factor. The check passes for ~0.1 s after a smooth start (the IMU
+    // block means and the features take that long to show it), and a factor v = 0 on those
+    // states pulled a noise-free estimate 13 mm off the truth.
+    if (rest.MotionSeen()) {
+      for (const auto& f : s.window) {
+        if (f->at_rest && f->t_ns >= frame->t_ns - SecToNs(s.config.backend.rest_window_s)) {
+          f->at_rest = false;
+          if (s.initialized) ++s.stats.zupt_revoked;
+        }
+      }
     }
     s.last_state_at_rest = frame->at_rest;
   }

@@ -44,9 +44,9 @@ std::string DescribeRest(const RestCheck& r) {
   if (!r.imu_covered) return "the IMU does not cover the rest window yet";
   if (!r.imu_still) {
     return fmt::format(
-        "IMU not at rest (specific force std {:.3f} m/s^2, rate std {:.4f} rad/s, mean rate "
+        "IMU not at rest (specific force deviation {:.3f} m/s^2, rate deviation {:.4f} rad/s, mean rate "
         "{:.4f} rad/s, |mean specific force| {:.3f} m/s^2)",
-        r.accel_std, r.gyro_std, r.mean_gyro.norm(), r.mean_accel.norm());
+        r.accel_deviation, r.gyro_deviation, r.mean_gyro.norm(), r.mean_accel.norm());
   }
   if (r.voting_cameras == 0) return "no camera tracks enough features across the rest window";
   return fmt::format("{} of {} camera(s) see the features move (median up to {:.2f} px)",
@@ -199,10 +199,10 @@ bool Initializer::TryStaticInitialize() {
   s_.last_state_at_rest = true;
   const Eigen::Vector3d& bg = rest.mean_gyro;
   spdlog::info(
-      "initialized (static) at t = {:.3f} s: at rest over {} IMU samples (specific force std "
+      "initialized (static) at t = {:.3f} s: at rest over {} IMU samples (specific force deviation "
       "{:.3f} m/s^2, median feature motion {:.2f} px over {} camera(s)), bg = [{:.4f} {:.4f} "
       "{:.4f}]",
-      NsToSec(t_ns), rest.samples, rest.accel_std, rest.max_disparity_px, rest.voting_cameras,
+      NsToSec(t_ns), rest.samples, rest.accel_deviation, rest.max_disparity_px, rest.voting_cameras,
       bg.x(), bg.y(), bg.z());
   RecordSuccess(true, rest.still_modules);
   sliding_.TriangulateFeatures();

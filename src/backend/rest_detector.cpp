@@ -47,7 +47,7 @@ RestCheck CheckRest(const EstimatorState& s, std::int64_t t_ns) {
                                                       static_cast<std::int64_t>(s.imu.size() - 1)
                                                 : window_ns;
   r.imu_covered = first != s.imu.begin() || first->t_ns - from_ns <= 2 * step_ns;
-  // Means over rest_filter_s blocks first: rotor vibration (EuRoC's pad: per-sample standard
+  // Means over rest_filter_s blocks: rotor vibration (EuRoC's pad: per-sample standard
   // deviations up to 1.4 m/s^2 at rest) averages out, motion does not.
   const std::int64_t block_ns = std::max<std::int64_t>(1, SecToNs(opt.rest_filter_s));
   struct Block {
@@ -73,19 +73,16 @@ RestCheck CheckRest(const EstimatorState& s, std::int64_t t_ns) {
   }
   r.mean_accel /= r.samples;
   r.mean_gyro /= r.samples;
-  Eigen::Vector3d var_a = Eigen::Vector3d::Zero(), var_w = Eigen::Vector3d::Zero();
-  int used = 0;
+  // The largest deviation of a block mean from the window mean: motion that just began shows
+  // in the newest block long before it moves a standard deviation over the whole window.
   for (const Block& b : blocks) {
     if (b.n == 0) continue;
-    var_a += (b.a / b.n - r.mean_accel).cwiseAbs2();
-    var_w += (b.w / b.n - r.mean_gyro).cwiseAbs2();
-    ++used;
+    r.accel_deviation = std::max(r.accel_deviation, (b.a / b.n - r.mean_accel).norm());
+    r.gyro_deviation = std::max(r.gyro_deviation, (b.w / b.n - r.mean_gyro).norm());
   }
-  r.accel_std = std::sqrt(var_a.sum() / used);
-  r.gyro_std = std::sqrt(var_w.sum() / used);
   r.imu_still =
-      r.imu_covered && r.accel_std <= opt.rest_max_accel_std &&
-      r.gyro_std <= opt.rest_max_gyro_std && r.mean_gyro.norm() <= opt.init_max_gyro_bias &&
+      r.imu_covered && r.accel_deviation <= opt.rest_max_accel_deviation &&
+      r.gyro_deviation <= opt.rest_max_gyro_deviation && r.mean_gyro.norm() <= opt.init_max_gyro_bias &&
       std::abs(r.mean_accel.norm() - s.rig.imu.gravity_magnitude) <= opt.rest_max_gravity_error;
 
   // Cameras: the newest frame at or before t_ns against the latest one at least half the rest

@@ -17,9 +17,10 @@ struct RestCheck {
   int samples = 0;
   Eigen::Vector3d mean_accel = Eigen::Vector3d::Zero();  ///< m/s^2, body frame
   Eigen::Vector3d mean_gyro = Eigen::Vector3d::Zero();   ///< rad/s: the gyro bias at rest
-  /// Norm of the per-axis standard deviations of the rest_filter_s block means (m/s^2).
-  double accel_std = 0.0;
-  double gyro_std = 0.0;   ///< rad/s, the same
+  /// Largest distance of a rest_filter_s block mean of the specific force from the window's
+  /// mean (m/s^2).
+  double accel_deviation = 0.0;
+  double gyro_deviation = 0.0;  ///< rad/s, the same for the angular rate
   int voting_cameras = 0;  ///< cameras with enough features shared across the window
   int moving_cameras = 0;  ///< voters whose median feature displacement is above the bound
   /// Largest median feature displacement among the voters (px; spans longer than the rest
@@ -29,6 +30,8 @@ struct RestCheck {
   bool imu_still = false;
 
   bool at_rest() const { return imu_still && voting_cameras > 0 && moving_cameras == 0; }
+  /// The IMU or a camera saw motion (not merely too little data to tell).
+  bool MotionSeen() const { return (imu_covered && !imu_still) || moving_cameras > 0; }
 };
 
 /// The check at t_ns: the IMU samples of s.imu in [t_ns - rest_window_s, t_ns], and for each

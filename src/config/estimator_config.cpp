@@ -96,8 +96,8 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"init_min_alignment_baseline_m", &B::init_min_alignment_baseline_m, "m"},
       {"rest_window_s", &B::rest_window_s, "s"},
       {"rest_filter_s", &B::rest_filter_s, "s"},
-      {"rest_max_accel_std", &B::rest_max_accel_std, "m/s^2"},
-      {"rest_max_gyro_std", &B::rest_max_gyro_std, "rad/s"},
+      {"rest_max_accel_deviation", &B::rest_max_accel_deviation, "m/s^2"},
+      {"rest_max_gyro_deviation", &B::rest_max_gyro_deviation, "rad/s"},
       {"rest_max_gravity_error", &B::rest_max_gravity_error, "m/s^2"},
       {"rest_max_disparity_px", &B::rest_max_disparity_px, "px"},
       {"rest_min_features", &B::rest_min_features, ""},
@@ -302,8 +302,8 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
                fmt::format("expected at most half of rest_window_s ({} s), got {}", b.rest_window_s,
                            b.rest_filter_s));
   }
-  check.Positive("backend.rest_max_accel_std", b.rest_max_accel_std);
-  check.Positive("backend.rest_max_gyro_std", b.rest_max_gyro_std);
+  check.Positive("backend.rest_max_accel_deviation", b.rest_max_accel_deviation);
+  check.Positive("backend.rest_max_gyro_deviation", b.rest_max_gyro_deviation);
   check.Positive("backend.rest_max_gravity_error", b.rest_max_gravity_error);
   check.NonNegative("backend.rest_max_disparity_px", b.rest_max_disparity_px);
   check.AtLeast("backend.rest_min_features", b.rest_min_features, 1);

@@ -99,18 +99,18 @@ struct Fixture {
 TEST(RestCheck, VibratingImuAndStillFeaturesAreAtRestAndGiveTheGyroBias) {
   Fixture fx;
   // 0.4 m/s^2 per sample and axis (~0.7 in norm, like EuRoC's rotors on the pad): above the
-  // bound per sample, but the 50 ms block means (10 samples) vary only ~0.22 in norm.
+  // bound per sample, but the 50 ms block means (10 samples) deviate only ~0.2 in norm.
   fx.AddImu(1.0, 0.4);
   fx.AddFrames(0, 1.0, 30, 0.0);
   const RestCheck r = fx.Check(1.0);
   EXPECT_TRUE(r.imu_covered);
-  EXPECT_TRUE(r.imu_still) << r.accel_std << " " << r.gyro_std;
+  EXPECT_TRUE(r.imu_still) << r.accel_deviation << " " << r.gyro_deviation;
   EXPECT_EQ(r.voting_cameras, 1);
   EXPECT_TRUE(r.at_rest());
   EXPECT_EQ(r.still_modules, 1u);
   EXPECT_LT((r.mean_gyro - fx.gyro_bias).norm(), 0.003);
   EXPECT_NEAR(r.mean_accel.z(), fx.s.rig.imu.gravity_magnitude, 0.1);
-  EXPECT_LT(r.accel_std, fx.s.config.backend.rest_max_accel_std);
+  EXPECT_LT(r.accel_deviation, fx.s.config.backend.rest_max_accel_deviation);
 }
 
 TEST(RestCheck, ConstantVelocityIsNotRestBecauseTheFeaturesMove) {
@@ -121,16 +121,19 @@ TEST(RestCheck, ConstantVelocityIsNotRestBecauseTheFeaturesMove) {
   EXPECT_TRUE(r.imu_still);
   EXPECT_EQ(r.voting_cameras, 1);
   EXPECT_EQ(r.moving_cameras, 1);
-  EXPECT_NEAR(r.max_disparity_px, 10.0, 1e-6);
+  EXPECT_NEAR(r.max_disparity_px, 5.0, 1e-6);
   EXPECT_FALSE(r.at_rest());
 }
 
 TEST(RestCheck, AccelerationIsNotRest) {
   Fixture fx;
-  fx.AddImu(1.0, 0.05, 1.0);
+  // 2 m/s^2 at 1 Hz: over the half period in the rest window the block means deviate ~1 m/s^2
+  // from their mean, twice the bound (1 m/s^2 gives ~0.49, at the bound: gentler motion is
+  // left to the cameras).
+  fx.AddImu(1.0, 0.05, 2.0);
   fx.AddFrames(0, 1.0, 30, 0.0);
   const RestCheck r = fx.Check(1.0);
-  EXPECT_FALSE(r.imu_still) << r.accel_std;
+  EXPECT_FALSE(r.imu_still) << r.accel_deviation;
   EXPECT_FALSE(r.at_rest());
 }
 

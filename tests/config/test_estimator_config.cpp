@@ -61,8 +61,8 @@ void ExpectEqual(const EstimatorConfig& a, const EstimatorConfig& b) {
   EXPECT_EQ(x.init_min_features, y.init_min_features);
   EXPECT_EQ(x.rest_window_s, y.rest_window_s);
   EXPECT_EQ(x.rest_filter_s, y.rest_filter_s);
-  EXPECT_EQ(x.rest_max_accel_std, y.rest_max_accel_std);
-  EXPECT_EQ(x.rest_max_gyro_std, y.rest_max_gyro_std);
+  EXPECT_EQ(x.rest_max_accel_deviation, y.rest_max_accel_deviation);
+  EXPECT_EQ(x.rest_max_gyro_deviation, y.rest_max_gyro_deviation);
   EXPECT_EQ(x.rest_max_gravity_error, y.rest_max_gravity_error);
   EXPECT_EQ(x.rest_max_disparity_px, y.rest_max_disparity_px);
   EXPECT_EQ(x.rest_min_features, y.rest_min_features);
@@ -140,8 +140,8 @@ EstimatorConfig RandomConfig(unsigned seed) {
   c.backend.init_min_features = 20 + coin(rng);
   c.backend.rest_window_s *= 1.0 + u(rng);
   c.backend.rest_filter_s *= 1.0 + u(rng);
-  c.backend.rest_max_accel_std *= 1.0 + u(rng);
-  c.backend.rest_max_gyro_std *= 1.0 + u(rng);
+  c.backend.rest_max_accel_deviation *= 1.0 + u(rng);
+  c.backend.rest_max_gyro_deviation *= 1.0 + u(rng);
   c.backend.rest_max_gravity_error *= 1.0 + u(rng);
   c.backend.rest_max_disparity_px *= 1.0 + u(rng);
   c.backend.rest_min_features = 12 + coin(rng);

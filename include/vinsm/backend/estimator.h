@@ -59,6 +59,8 @@ struct EstimatorStats {
   InitializationEvent first_initialization;
   InitializationEvent last_initialization;
   int zupt_states = 0;   ///< window states inserted at rest (each gets a zero-velocity factor)
+  /// ... of which lost it again: motion seen within rest_window_s after them.
+  int zupt_revoked = 0;
   int rest_periods = 0;  ///< runs of consecutive inserted states at rest
   int resets = 0;
   std::vector<ModuleBackendStats> modules;

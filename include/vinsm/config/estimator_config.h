@@ -90,17 +90,18 @@ struct BackendOptions {
   double init_max_gravity_change_deg = 1.0;     ///< deg
   double init_min_alignment_baseline_m = 0.05;  ///< m
   /// Rest (docs/BACKEND.md, "Rest"): the platform rests at a time when, over the rest_window_s
-  /// before it, the means of the specific force and of the angular rate over rest_filter_s
-  /// blocks vary less than these (norm of the per-axis standard deviations; the block means
-  /// remove rotor vibration, which reaches 1.4 m/s^2 per sample on EuRoC's pad), the specific
-  /// force is within rest_max_gravity_error of gravity, the mean rate is below
-  /// init_max_gyro_bias, and every camera tracking at least rest_min_features features across
-  /// that window sees them move less than rest_max_disparity_px (median). At least one camera
-  /// must vote: the IMU alone cannot tell rest from constant velocity.
-  double rest_window_s = 0.5;           ///< s
-  double rest_filter_s = 0.05;          ///< s
-  double rest_max_accel_std = 0.3;      ///< m/s^2
-  double rest_max_gyro_std = 0.05;      ///< rad/s
+  /// before it, no mean of the specific force or of the angular rate over a rest_filter_s block
+  /// is farther than these from the window's mean (block means remove rotor vibration, which
+  /// reaches 1.4 m/s^2 per sample on EuRoC's pad; the largest deviation catches motion as soon
+  /// as the newest block shows it), the specific force is within rest_max_gravity_error of
+  /// gravity, the mean rate is below init_max_gyro_bias, and every camera tracking at least
+  /// rest_min_features features across that window sees them move less than
+  /// rest_max_disparity_px (median). At least one camera must vote: the IMU alone cannot tell
+  /// rest from constant velocity.
+  double rest_window_s = 0.5;             ///< s
+  double rest_filter_s = 0.05;            ///< s
+  double rest_max_accel_deviation = 0.5;  ///< m/s^2
+  double rest_max_gyro_deviation = 0.05;  ///< rad/s
   double rest_max_gravity_error = 0.5;  ///< m/s^2
   double rest_max_disparity_px = 1.0;   ///< px at the camera focal
   int rest_min_features = 10;
