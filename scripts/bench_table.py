@@ -21,7 +21,9 @@ import os
 import sys
 
 MAX_ATE_M = 1.0
-MIN_COVERAGE = 0.5
+# Issue 19: a run that initializes late has not done the job; below 90 % of the ground-truth time
+# span it fails (Table I used 0.5 until then).
+MIN_COVERAGE = 0.9
 STAGES = ("table1", "euroc", "timing")
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"
