@@ -44,6 +44,8 @@ struct EvalArgs {
   std::string rpe_unit = "f";
   bool rpe_all_pairs = false;
   bool rpe_pairs_from_ref = false;
+  double motion_onset_m = EvalOptions().motion_onset_m;
+  double motion_onset_deg = EvalOptions().motion_onset_deg;
   std::string json;
   std::string plot;
   std::string aligned_out;
@@ -189,7 +191,23 @@ void PrintReport(const EvalArgs& args, const Evaluation& ev, const EvalOptions& 
   row("sse", &ErrorStats::sse);
   std::cout << fmt::format("{:<8}", "pairs");
   for (const ErrorStats* s : cols) std::cout << fmt::format("{:>14}", s->count);
-  std::cout << "\n";
+  std::cout << "\n\n";
+
+  const StartTimes& start = ev.start;
+  std::cout << fmt::format("first pose {:.3f} s after the data start (first reference stamp)\n",
+                           start.FirstPoseFromStart());
+  if (std::isnan(start.motion_onset)) {
+    std::cout << fmt::format(
+        "motion onset: none (the reference never moves more than {} m or {} "
+        "deg from its first pose)\n",
+        options.motion_onset_m, options.motion_onset_deg);
+  } else {
+    std::cout << fmt::format(
+        "motion onset {:.3f} s after the data start ({} m / {} deg); first pose {:.3f} s from "
+        "the motion onset\n",
+        start.MotionOnsetFromStart(), options.motion_onset_m, options.motion_onset_deg,
+        start.FirstPoseFromMotion());
+  }
 }
 
 EvalOptions ParseOptions(const EvalArgs& args) {
@@ -205,7 +223,11 @@ EvalOptions ParseOptions(const EvalArgs& args) {
   options.rpe.delta = args.rpe_delta;
   options.rpe.all_pairs = args.rpe_all_pairs;
   options.rpe.pairs_from_reference = args.rpe_pairs_from_ref;
+  options.motion_onset_m = args.motion_onset_m;
+  options.motion_onset_deg = args.motion_onset_deg;
   if (!(options.max_diff >= 0.0)) throw UsageError("--max-diff must be >= 0");
+  if (!(options.motion_onset_m > 0.0)) throw UsageError("--motion-onset-m must be > 0");
+  if (!(options.motion_onset_deg > 0.0)) throw UsageError("--motion-onset-deg must be > 0");
   if (!(options.rpe.delta > 0.0)) throw UsageError("--rpe-delta must be > 0");
   if (options.rpe.unit == DeltaUnit::kFrames &&
       options.rpe.delta != std::floor(options.rpe.delta)) {
@@ -292,6 +314,12 @@ void RegisterEval(CLI::App& app, int* exit_code) {
   cmd->add_flag("--rpe-all-pairs", args->rpe_all_pairs, "use all pairs, not consecutive ones");
   cmd->add_flag("--rpe-pairs-from-ref", args->rpe_pairs_from_ref,
                 "select RPE pairs on the reference instead of the aligned estimate");
+  cmd->add_option("--motion-onset-m", args->motion_onset_m,
+                  "motion onset: reference moved this far from its first position [m]")
+      ->capture_default_str();
+  cmd->add_option("--motion-onset-deg", args->motion_onset_deg,
+                  "motion onset: or rotated this much from its first orientation [deg]")
+      ->capture_default_str();
   cmd->add_option("--json", args->json, "write results (summary and per-pose detail) as JSON");
   cmd->add_option("--plot", args->plot, "write a PNG plot (runs scripts/plot_trajectory.py)");
   cmd->add_option("--aligned-out", args->aligned_out,

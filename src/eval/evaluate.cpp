@@ -1,5 +1,7 @@
 #include "vinsm/eval/evaluate.h"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "vinsm/core/error.h"
@@ -42,6 +44,27 @@ void WritePositions(const Trajectory& trajectory, JsonWriter* json) {
 
 }  // namespace
 
+StartTimes ComputeStartTimes(const Trajectory& ref, const Trajectory& est,
+                             const EvalOptions& options) {
+  if (ref.empty() || est.empty()) {
+    throw Error(fmt::format("start times need poses: reference has {}, estimate has {}", Span(ref),
+                            Span(est)));
+  }
+  StartTimes start;
+  start.data_start = ref.front().t;
+  start.first_pose = est.front().t + options.est_offset;
+  const Pose3& first = ref.front().T_w_b;
+  const double max_angle_rad = options.motion_onset_deg * M_PI / 180.0;
+  for (const StampedPose& pose : ref) {
+    if ((pose.T_w_b.p - first.p).norm() > options.motion_onset_m ||
+        pose.T_w_b.q.angularDistance(first.q) > max_angle_rad) {
+      start.motion_onset = pose.t;
+      break;
+    }
+  }
+  return start;
+}
+
 Evaluation EvaluateTrajectories(const Trajectory& ref, const Trajectory& est,
                                 const EvalOptions& options) {
   Evaluation ev;
@@ -69,6 +92,7 @@ Evaluation EvaluateTrajectories(const Trajectory& ref, const Trajectory& est,
   TransformTrajectory(ev.alignment, &ev.est_aligned);
   ev.ape = ComputeApe(ev.ref, ev.est_aligned);
   ev.rpe = ComputeRpe(ev.ref, ev.est_aligned, options.rpe);
+  ev.start = ComputeStartTimes(ref, est, options);
   return ev;
 }
 
@@ -124,6 +148,24 @@ void WriteEvaluationJson(const Evaluation& ev, const EvalOptions& options, JsonW
   json->Int(static_cast<std::int64_t>(ev.est_poses));
   json->Key("pairs");
   json->Int(static_cast<std::int64_t>(ev.pairs.size()));
+  json->EndObject();
+
+  json->Key("start");
+  json->BeginObject();
+  json->Key("data_start_s");
+  json->Double(ev.start.data_start);
+  json->Key("first_pose_s");
+  json->Double(ev.start.first_pose);
+  json->Key("motion_onset_m");
+  json->Double(options.motion_onset_m);
+  json->Key("motion_onset_deg");
+  json->Double(options.motion_onset_deg);
+  json->Key("first_pose_from_start_s");
+  json->Double(ev.start.FirstPoseFromStart());
+  json->Key("motion_onset_s");
+  json->Double(ev.start.MotionOnsetFromStart());
+  json->Key("first_pose_from_motion_s");
+  json->Double(ev.start.FirstPoseFromMotion());
   json->EndObject();
 
   json->Key("poses");
