@@ -2,8 +2,10 @@
 """Markdown tables of scripts/benchmark.sh's runs (docs/BENCHMARKS.md, "Reproducing").
 
 Reads WORK/meta_<stage>.txt and WORK/manifest_<stage>.tsv of every stage run so far, each run's
-summary.json (vinsm run) and eval.json (vinsm eval), and writes one markdown block. With --doc it
-also replaces the text between <!-- bench:begin --> and <!-- bench:end --> in that file.
+summary.json (vinsm run) and eval.json (vinsm eval), and writes one markdown block for the
+table1, euroc and timing stages and one for the init stage. With --doc it also replaces the text
+between <!-- bench:begin --> and <!-- bench:end --> (and between <!-- bench-init:begin --> and
+<!-- bench-init:end -->) in that file, each only when its stages have results.
 
 A run FAILS (the paper's "x") when it did not initialize, reset at least once, has no evaluated
 pose, covers less than MIN_COVERAGE of the ground-truth time span (late initialization), or has
@@ -24,9 +26,12 @@ MAX_ATE_M = 1.0
 # Issue 19: a run that initializes late has not done the job; below 90 % of the ground-truth time
 # span it fails (Table I used 0.5 until then).
 MIN_COVERAGE = 0.9
-STAGES = ("table1", "euroc", "timing")
+STAGES = ("table1", "euroc", "timing", "init")
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"
+# The init stage (issue 19) has its own block, so that either can be re-measured alone.
+INIT_BEGIN = "<!-- bench-init:begin -->"
+INIT_END = "<!-- bench-init:end -->"
 
 
 def read_meta(path):
@@ -63,6 +68,17 @@ def stamp_span(path, euroc):
     return None if first is None else (first, last)
 
 
+def tum_positions(path):
+    """Positions (x, y, z) of a TUM file, in file order."""
+    out = []
+    with open(path) as f:
+        for line in f:
+            if not line.strip() or line[0] == "#":
+                continue
+            out.append([float(x) for x in line.split()[1:4]])
+    return out
+
+
 def path_length(gt_csv):
     total = 0.0
     prev = None
@@ -91,7 +107,7 @@ class Run:
         self.exit = int(row["exit"])
         self.summary = load_json(os.path.join(self.out, "summary.json"))
         self.eval = load_json(os.path.join(self.out, "eval.json"))
-        self.ate = self.rpe = None
+        self.ate = self.rpe = self.coverage = None
         if self.eval:
             self.ate = self.eval["ape"]["rmse"]
             self.rpe = self.eval["rpe"]["trans"]["rmse"] if self.eval["rpe"]["pairs"] else None
@@ -111,7 +127,7 @@ class Run:
                         True)
         est = stamp_span(os.path.join(self.out, "trajectory.tum"), False)
         if gt and est and gt[1] > gt[0]:
-            coverage = (est[1] - est[0]) / (gt[1] - gt[0])
+            coverage = self.coverage = (est[1] - est[0]) / (gt[1] - gt[0])
             if coverage < MIN_COVERAGE:
                 span = gt[1] - gt[0]
                 return (f"poses cover {100 * coverage:.0f} % of the flight (from "
@@ -166,6 +182,9 @@ def header_lines(metas):
         seeds = m["euroc_seeds"] if name == "euroc" else m["seeds"]
         if name == "timing":
             seeds = seeds.split()[0]
+        if name == "init":
+            seeds = (f"wall_inspection {seeds}; mixed_types {seeds.split()[0]}; euroc_async "
+                     f"{m['euroc_seeds'].split()[0]}")
         lines.append(
             f"| {name} | {m['date']} | `{m['commit']}` | `{m['command']}` | {seeds} | "
             f"{m['duration']} | {m['load']} / {m.get('load_end', '?')} | "
@@ -330,6 +349,64 @@ def timing(runs):
     return out
 
 
+def seconds(value):
+    return "-" if value is None else f"{value:.2f} s"
+
+
+def initialization_cell(summary):
+    """summary.json's "initialization" ({path, modules, t_s}) when vinsm writes it, else "-"."""
+    init = (summary or {}).get("initialization")
+    if not init:
+        return "-"
+    if not isinstance(init, dict):
+        return str(init)
+    modules = init.get("modules")
+    text = str(init.get("path", "?"))
+    if modules:
+        text += " " + ", ".join(str(m) for m in modules)
+    if init.get("t_s") is not None:
+        text += f" at {init['t_s']:.2f} s"
+    return text
+
+
+def init_rows(runs):
+    """Time to the first pose (issue 19) per run; drift where the ground truth never moves."""
+    out = [
+        "Times from `vinsm eval` (docs/EVALUATION.md, \"Time to the first pose\"): data start = "
+        "first ground-truth stamp, motion onset = first ground-truth pose 0.05 m or 5 deg from "
+        "the first one; a negative \"from onset\" is a pose before the motion. Drift at rest = "
+        "largest distance of an estimated position from the first one (only where the ground "
+        "truth has no onset). Initialization: summary.json's `initialization` when written.",
+        "",
+        "| scenario | seed | cameras | first pose from data start | motion onset | first pose "
+        "from onset | coverage | ATE (posyaw) | resets | drift at rest | initialization | "
+        "verdict |",
+        "|---" * 12 + "|",
+    ]
+    for r in runs:
+        start = (r.eval or {}).get("start", {})
+        onset = start.get("motion_onset_s")
+        drift = None
+        traj = os.path.join(r.out, "trajectory.tum")
+        if r.eval and onset is None and os.path.exists(traj):
+            xyz = tum_positions(traj)
+            drift = max(math.dist(p, xyz[0]) for p in xyz) if xyz else None
+        resets = str(r.summary["resets"]) if r.summary else "-"
+        cov = f"{100 * r.coverage:.0f} %" if r.coverage is not None else "-"
+        ate = f"{r.ate:.3f} m" if r.ate is not None else "-"
+        drift_text = f"{1000 * drift:.1f} mm" if drift is not None else "-"
+        onset_text = seconds(onset) if r.eval else "-"
+        if r.eval and onset is None:
+            onset_text = "none (at rest)"
+        out.append(
+            f"| {r.scenario} | {r.seed} | {r.variant} | "
+            f"{seconds(start.get('first_pose_from_start_s'))} | {onset_text} | "
+            f"{seconds(start.get('first_pose_from_motion_s'))} | {cov} | {ate} | {resets} | "
+            f"{drift_text} | {initialization_cell(r.summary)} | "
+            f"{'x: ' + r.failure if r.failure else 'ok'} |")
+    return out + [""]
+
+
 def failures(runs):
     failed = [r for r in runs if r.failure]
     if not failed:
@@ -360,7 +437,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", required=True, help="benchmark.sh's WORK folder")
     ap.add_argument("--out", required=True, help="markdown file to write")
-    ap.add_argument("--doc", help="also replace the bench:begin/end block of this file")
+    ap.add_argument("--doc", help="also replace the bench:begin/end (and bench-init:begin/end) "
+                    "block of this file")
     args = ap.parse_args()
 
     metas, runs = {}, {}
@@ -375,41 +453,51 @@ def main():
     if not metas:
         sys.exit(f"bench_table.py: no stage results in {args.work}")
 
-    md = [BEGIN, "<!-- generated by scripts/benchmark.sh (scripts/bench_table.py); do not edit -->",
-          ""]
-    md += header_lines(metas)
-    md += ["", f"A run fails (x) when it never initializes, resets, has no evaluated pose, "
-           f"covers less than {MIN_COVERAGE:.0%} of the flight or has an ATE above {MAX_ATE_M} m; "
-           "cells give mean ± sample std over the runs that did not fail and (x k/n) the failed "
-           "ones.", ""]
-    if "table1" in runs:
-        md += ["### Accuracy on the paper's scenarios", ""]
-        md += table1(runs["table1"], metas["table1"])
-        notes = not_better(runs["table1"])
-        md += ["Where a baseline's mean ATE is below the proposed configuration's:", ""]
-        md += [f"- {n}" for n in notes] if notes else ["- nowhere"]
-        md += [""] + failures(runs["table1"])
-    if "euroc" in runs:
-        md += ["### Real motion (EuRoC IMU and ground truth, rendered images)", ""]
-        md += euroc(runs["euroc"], metas["euroc"]) + failures(runs["euroc"])
-    if "timing" in runs:
-        md += ["### Timing and resources (timing_3cam, 640x480, 20 Hz per camera)", ""]
-        md += timing(runs["timing"])
-    md += ["### Run times of this benchmark", ""] + run_times(runs)
-    md.append(END)
-    text = "\n".join(md) + "\n"
+    blocks = []  # (begin, end, text) of each block with results
+    main_stages = {k: v for k, v in metas.items() if k != "init"}
+    generated = "<!-- generated by scripts/benchmark.sh (scripts/bench_table.py); do not edit -->"
+    rule = (f"A run fails (x) when it never initializes, resets, has no evaluated pose, covers "
+            f"less than {MIN_COVERAGE:.0%} of the flight or has an ATE above {MAX_ATE_M} m")
+    if main_stages:
+        md = [BEGIN, generated, ""] + header_lines(main_stages)
+        md += ["", f"{rule}; cells give mean ± sample std over the runs that did not fail and "
+               "(x k/n) the failed ones.", ""]
+        if "table1" in runs:
+            md += ["### Accuracy on the paper's scenarios", ""]
+            md += table1(runs["table1"], metas["table1"])
+            notes = not_better(runs["table1"])
+            md += ["Where a baseline's mean ATE is below the proposed configuration's:", ""]
+            md += [f"- {n}" for n in notes] if notes else ["- nowhere"]
+            md += [""] + failures(runs["table1"])
+        if "euroc" in runs:
+            md += ["### Real motion (EuRoC IMU and ground truth, rendered images)", ""]
+            md += euroc(runs["euroc"], metas["euroc"]) + failures(runs["euroc"])
+        if "timing" in runs:
+            md += ["### Timing and resources (timing_3cam, 640x480, 20 Hz per camera)", ""]
+            md += timing(runs["timing"])
+        md += ["### Run times of this benchmark", ""]
+        md += run_times({k: runs[k] for k in main_stages}) + [END]
+        blocks.append((BEGIN, END, "\n".join(md)))
+    if "init" in runs:
+        md = [INIT_BEGIN, generated, ""] + header_lines({"init": metas["init"]})
+        md += ["", f"{rule} (the verdict column).", ""]
+        md += init_rows(runs["init"])
+        md += run_times({"init": runs["init"]}) + [INIT_END]
+        blocks.append((INIT_BEGIN, INIT_END, "\n".join(md)))
     with open(args.out, "w") as f:
-        f.write(text)
+        f.write("\n\n".join(text for _, _, text in blocks) + "\n")
 
     if args.doc:
         with open(args.doc) as f:
             doc = f.read()
-        begin, end = doc.find(BEGIN), doc.find(END)
-        if begin < 0 or end < begin:
-            sys.exit(f"bench_table.py: {args.doc} has no {BEGIN} ... {END} block; "
-                     f"paste {args.out} by hand")
+        for begin_mark, end_mark, text in blocks:
+            begin, end = doc.find(begin_mark), doc.find(end_mark)
+            if begin < 0 or end < begin:
+                sys.exit(f"bench_table.py: {args.doc} has no {begin_mark} ... {end_mark} block; "
+                         f"paste {args.out} by hand")
+            doc = doc[:begin] + text + doc[end + len(end_mark):]
         with open(args.doc, "w") as f:
-            f.write(doc[:begin] + text.rstrip("\n") + doc[end + len(END):])
+            f.write(doc)
 
 
 if __name__ == "__main__":

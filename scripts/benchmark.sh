@@ -8,7 +8,13 @@
 #   timing  per-stage cost at 640x480 (timing_3cam): 1, 2 and 3 cameras sequentially, and 3
 #           cameras in --realtime (frames dropped for overload, IMU-rate output latency), with
 #           and without deferred solves (--solve-every-frame)
-# Usage: scripts/benchmark.sh [table1] [euroc] [timing]   (no stage: all three)
+#   init    time to the first pose (issue 19): wall_inspection every seed of SEEDS, euroc_async on
+#           every sequence of EUROC_MOTION and mixed_types (first seed of EUROC_SEEDS / SEEDS),
+#           and the real euroc_micro images at rest (../shared/data/euroc_micro), stereo and cam0
+#           alone (config/euroc/rig_mono_cam0.yaml) against its documented rest pose. About
+#           12 min on the 2-core machine with the datasets cached (the euroc stage's euroc_async
+#           renders are reused), plus about 6 min to render them the first time.
+# Usage: scripts/benchmark.sh [table1] [euroc] [timing] [init]   (no stage: the first three)
 # Every run is sequential (one process at a time); the simulator renders with --threads 2.
 # Datasets are cached in WORK/data by scenario + sequence + seed + duration and never re-rendered
 # (delete the folder to force it); runs are always redone. Afterwards scripts/bench_table.py
@@ -23,6 +29,7 @@
 #   WORK [../bench-work]          datasets, runs and tables (outside the repository)
 #   VINSM [build/bin/vinsm]       the vinsm binary (a Release build)
 #   EUROC_MOTION [../shared/data/euroc_motion]
+#   EUROC_MICRO [../shared/data/euroc_micro]   real images at rest (init stage)
 #   RPE_DELTA [1]                 RPE pair distance in metres of path (evo semantics, all pairs)
 #   TIMING_CASES ["front:150 front,down:300 front,top,down:300 front,top,down:450"]
 #                                 cameras:FN (coordinator.total_features) of the timing runs
@@ -46,6 +53,7 @@ euroc_seeds=${EUROC_SEEDS:-$seeds}
 work=${WORK:-$repo/../bench-work}
 vinsm=${VINSM:-$repo/build/bin/vinsm}
 euroc_motion=${EUROC_MOTION:-$repo/../shared/data/euroc_motion}
+euroc_micro=${EUROC_MICRO:-$repo/../shared/data/euroc_micro}
 rpe_delta=${RPE_DELTA:-1}
 min_free_gb=${MIN_FREE_GB:-15}
 timing_cases=${TIMING_CASES:-front:150 front,down:300 front,top,down:300 front,top,down:450}
@@ -58,9 +66,9 @@ stages=("$@")
 [[ ${#stages[@]} -eq 0 ]] && stages=(table1 euroc timing)
 for s in "${stages[@]}"; do
   case $s in
-    table1 | euroc | timing) ;;
+    table1 | euroc | timing | init) ;;
     *)
-      echo "benchmark.sh: unknown stage '$s' (expected table1, euroc or timing)" >&2
+      echo "benchmark.sh: unknown stage '$s' (expected table1, euroc, timing or init)" >&2
       exit 2
       ;;
   esac
@@ -244,6 +252,69 @@ stage_timing() {
   run "$manifest" "timing${tab}timing_3cam$tab$seed${tab}rt-every:front,top,down:300" "$data" \
     "$work/runs/timing/realtime_every_3cam_fn300" --realtime --solve-every-frame
   end_stage timing
+}
+
+# micro_dataset: prints WORK/data/euroc_micro_rest, the euroc_micro clip (symbolic links to its
+# sensor folders) plus a ground truth at its documented rest pose (../shared/README.md: the
+# vehicle moves under 2 mm), one row per IMU sample of the image span, for vinsm eval.
+micro_dataset() {
+  local dir=$work/data/euroc_micro_rest
+  if [[ ! -f $dir/.bench_complete ]]; then
+    rm -rf "$dir"
+    mkdir -p "$dir/mav0/state_groundtruth_estimate0"
+    local f
+    for f in "$euroc_micro"/mav0/*; do
+      [[ $(basename "$f") == state_groundtruth_estimate0 ]] && continue
+      ln -s "$(realpath "$f")" "$dir/mav0/$(basename "$f")"
+    done
+    local first last
+    first=$(awk -F, '!/^#/ && NF { print $1; exit }' "$euroc_micro/mav0/cam0/data.csv")
+    last=$(awk -F, '!/^#/ && NF { t = $1 } END { print t }' "$euroc_micro/mav0/cam0/data.csv")
+    {
+      echo "#timestamp [ns],p_x [m],p_y [m],p_z [m],q_w [],q_x [],q_y [],q_z []"
+      awk -F, -v first="$first" -v last="$last" '!/^#/ && NF && $1 >= first && $1 <= last {
+        print $1 ",0.8789,2.1834,0.9484,0.0694,-0.8242,-0.1069,-0.5517" }' \
+        "$euroc_micro/mav0/imu0/data.csv"
+    } >"$dir/mav0/state_groundtruth_estimate0/data.csv"
+    echo "euroc_micro at rest: links to $euroc_micro, rest-pose ground truth" >"$dir/.bench_complete"
+  fi
+  echo "$dir"
+}
+
+stage_init() {
+  begin_stage init
+  local seed data seq tab=$'\t'
+  local first_seed=${seeds%% *} euroc_seed=${euroc_seeds%% *}
+  for seed in $seeds; do
+    data=$(dataset wall_inspection "$seed")
+    run "$manifest" "init${tab}wall_inspection$tab$seed${tab}all cameras" "$data" \
+      "$work/runs/init/wall_inspection/s$seed"
+  done
+  data=$(dataset mixed_types "$first_seed")
+  run "$manifest" "init${tab}mixed_types$tab$first_seed${tab}all cameras" "$data" \
+    "$work/runs/init/mixed_types/s$first_seed"
+  if [[ -d $euroc_motion ]]; then
+    for seq in "$euroc_motion"/*/; do
+      seq=${seq%/}
+      [[ -d $seq/mav0/imu0 && -d $seq/mav0/state_groundtruth_estimate0 ]] || continue
+      data=$(dataset euroc_async "$euroc_seed" "$seq")
+      run "$manifest" "init${tab}euroc_async $(basename "$seq")$tab$euroc_seed${tab}cam0, cam1" \
+        "$data" "$work/runs/init/euroc_async/$(basename "$seq")/s$euroc_seed"
+    done
+  else
+    echo "  euroc_async skipped: $euroc_motion not found (set EUROC_MOTION)" >&2
+  fi
+  if [[ -d $euroc_micro/mav0/cam0 ]]; then
+    data=$(micro_dataset)
+    run "$manifest" "init${tab}euroc_micro$tab-${tab}stereo" "$data" \
+      "$work/runs/init/euroc_micro/stereo" --config "$repo/config/euroc/estimator.yaml"
+    run "$manifest" "init${tab}euroc_micro$tab-${tab}cam0 mono" "$data" \
+      "$work/runs/init/euroc_micro/mono_cam0" --config "$repo/config/euroc/estimator.yaml" \
+      --rig "$repo/config/euroc/rig_mono_cam0.yaml"
+  else
+    echo "  euroc_micro skipped: $euroc_micro not found (set EUROC_MICRO)" >&2
+  fi
+  end_stage init
 }
 
 for s in "${stages[@]}"; do "stage_$s"; done
