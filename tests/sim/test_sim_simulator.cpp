@@ -200,7 +200,7 @@ TEST(Scenario, EveryPresetLoads) {
   const std::vector<std::string> names = PresetNames();
   for (const char* expected :
        {"calibration", "demo", "euroc_3cam", "euroc_async", "euroc_stereo", "failure_recovery",
-        "long_track", "mixed_types", "timing_3cam", "vent_pipe", "wall_inspection"}) {
+        "long_track", "mixed_types", "rest_move", "timing_3cam", "vent_pipe", "wall_inspection"}) {
     EXPECT_TRUE(std::find(names.begin(), names.end(), expected) != names.end()) << expected;
   }
   for (const std::string& name : names) {
