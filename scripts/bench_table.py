@@ -20,6 +20,7 @@ import csv
 import json
 import math
 import os
+import re
 import sys
 
 MAX_ATE_M = 1.0
@@ -433,6 +434,12 @@ def run_times(runs_by_stage):
     return out + [""]
 
 
+def marker_line(doc, marker):
+    """Offset of the first line of `doc` that is exactly `marker`; -1 if none."""
+    found = re.search("^" + re.escape(marker) + "$", doc, re.MULTILINE)
+    return found.start() if found else -1
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", required=True, help="benchmark.sh's WORK folder")
@@ -491,7 +498,9 @@ def main():
         with open(args.doc) as f:
             doc = f.read()
         for begin_mark, end_mark, text in blocks:
-            begin, end = doc.find(begin_mark), doc.find(end_mark)
+            # Markers count only on a line of their own, so prose may name them.
+            begin = marker_line(doc, begin_mark)
+            end = marker_line(doc, end_mark)
             if begin < 0 or end < begin:
                 sys.exit(f"bench_table.py: {args.doc} has no {begin_mark} ... {end_mark} block; "
                          f"paste {args.out} by hand")

@@ -11,9 +11,10 @@
 #   init    time to the first pose (issue 19): wall_inspection every seed of SEEDS, euroc_async on
 #           every sequence of EUROC_MOTION and mixed_types (first seed of EUROC_SEEDS / SEEDS),
 #           and the real euroc_micro images at rest (../shared/data/euroc_micro), stereo and cam0
-#           alone (config/euroc/rig_mono_cam0.yaml) against its documented rest pose. About
-#           12 min on the 2-core machine with the datasets cached (the euroc stage's euroc_async
-#           renders are reused), plus about 6 min to render them the first time.
+#           alone (config/euroc/rig_mono_cam0.yaml) against its documented rest pose. 12 min
+#           (735 s) on the 2-core machine with its 7 datasets cached (the euroc stage's
+#           euroc_async renders are reused), plus 7.5 min to render them the first time
+#           (measured 2026-12-25 while another build loaded the machine).
 # Usage: scripts/benchmark.sh [table1] [euroc] [timing] [init]   (no stage: the first three)
 # Every run is sequential (one process at a time); the simulator renders with --threads 2.
 # Datasets are cached in WORK/data by scenario + sequence + seed + duration and never re-rendered
