@@ -198,8 +198,8 @@ void PrintReport(const EvalArgs& args, const Evaluation& ev, const EvalOptions& 
                            start.FirstPoseFromStart());
   if (std::isnan(start.motion_onset)) {
     std::cout << fmt::format(
-        "motion onset: none (the reference never moves more than {} m or {} "
-        "deg from its first pose)\n",
+        "motion onset: none (the reference never moves more than {} m or {} deg from its first "
+        "pose)\n",
         options.motion_onset_m, options.motion_onset_deg);
   } else {
     std::cout << fmt::format(
