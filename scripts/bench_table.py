@@ -355,18 +355,18 @@ def seconds(value):
 
 
 def initialization_cell(summary):
-    """summary.json's "initialization" ({path, modules, t_s}) when vinsm writes it, else "-"."""
+    """summary.json's "initialization": its path (static / dynamic) and cameras, else "-".
+
+    Its t_s is a state time on the data's clock; the first-pose columns give the delay."""
     init = (summary or {}).get("initialization")
     if not init:
         return "-"
     if not isinstance(init, dict):
         return str(init)
-    modules = init.get("modules")
     text = str(init.get("path", "?"))
-    if modules:
-        text += " " + ", ".join(str(m) for m in modules)
-    if init.get("t_s") is not None:
-        text += f" at {init['t_s']:.2f} s"
+    cameras = init.get("cameras")
+    if cameras:
+        text += " (" + ", ".join(str(c) for c in cameras) + ")"
     return text
 
 

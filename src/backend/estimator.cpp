@@ -207,10 +207,15 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
   if (s.config.backend.zupt) {
     const RestCheck rest = CheckRest(s, frame->t_ns);
     frame->at_rest = rest.at_rest();
-    if (s.initialized && frame->at_rest) {
-      ++s.stats.zupt_states;
-      if (!s.last_state_at_rest) ++s.stats.rest_periods;
+    if (frame->at_rest) {
+      if (!s.last_state_at_rest) {
+        ++s.rest_period;
+        if (s.initialized) ++s.stats.rest_periods;
+      }
+      frame->rest_period = s.rest_period;
+      if (s.initialized) ++s.stats.zupt_states;
     }
+    s.last_state_at_rest = frame->at_rest;
     // Motion seen over the rest window may have begun anywhere in it: the states there lose
     // their zero-velocity factor. The check passes for ~0.1 s after a smooth start (the IMU
     // block means and the features take that long to show it), and a factor v = 0 on those
@@ -219,6 +224,7 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
       for (const auto& f : s.window) {
         if (f->at_rest && f->t_ns >= frame->t_ns - SecToNs(s.config.backend.rest_window_s)) {
           f->at_rest = false;
+          f->rest_period = 0;
           if (s.initialized) ++s.stats.zupt_revoked;
         }
       }

@@ -65,6 +65,9 @@ struct Frame {
   double speed_bias[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   bool has_state = false;
   bool at_rest = false;  ///< the platform rested at this state (RestCheck): ZUPT factor
+  /// Its rest period (consecutive inserted states at rest; 0: none): two window neighbours of
+  /// one period rested all the time between them (no-motion factor).
+  int rest_period = 0;
   std::unique_ptr<Preintegration> to_next;
   std::int64_t to_next_t_ns = 0;  ///< end of to_next
   std::vector<FeatureKey> keys;   ///< features observed in this state
@@ -120,6 +123,7 @@ struct EstimatorState {
   std::optional<FrameEstimate> last_output;
   bool last_solve_failed = false;
   bool last_state_at_rest = false;  ///< the latest inserted state was at rest (rest periods)
+  int rest_period = 0;              ///< the id of the latest rest period
   std::int64_t next_frame_id = 0;
   int last_active_features = 0;
   EstimatorStats stats;

@@ -44,7 +44,8 @@ std::string DescribeRest(const RestCheck& r) {
   if (!r.imu_covered) return "the IMU does not cover the rest window yet";
   if (!r.imu_still) {
     return fmt::format(
-        "IMU not at rest (specific force deviation {:.3f} m/s^2, rate deviation {:.4f} rad/s, mean rate "
+        "IMU not at rest (specific force deviation {:.3f} m/s^2, rate deviation {:.4f} rad/s, mean "
+        "rate "
         "{:.4f} rad/s, |mean specific force| {:.3f} m/s^2)",
         r.accel_deviation, r.gyro_deviation, r.mean_gyro.norm(), r.mean_accel.norm());
   }
@@ -194,7 +195,11 @@ bool Initializer::TryStaticInitialize() {
       frames.size(), {Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), nullptr});
   const std::vector<Eigen::Vector3d> v_r(frames.size(), Eigen::Vector3d::Zero());
   ApplyInitialization(frames, align, v_r, g_b, rest.mean_gyro);
-  for (const auto& f : s_.window) f->at_rest = true;
+  ++s_.rest_period;
+  for (const auto& f : s_.window) {
+    f->at_rest = true;
+    f->rest_period = s_.rest_period;
+  }
   ++s_.stats.rest_periods;
   s_.last_state_at_rest = true;
   const Eigen::Vector3d& bg = rest.mean_gyro;

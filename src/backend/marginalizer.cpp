@@ -49,7 +49,7 @@ std::shared_ptr<const MarginalizationPrior> Marginalizer::OldestFramePrior() con
                      {oldest->pose, oldest->speed_bias, next->pose, next->speed_bias},
                      {&s_.pose_manifold, nullptr, &s_.pose_manifold, nullptr}});
   }
-  AddZeroVelocityFactor(s_, oldest, &specs);
+  AddRestFactors(s_, oldest, next, &specs);
   for (const auto& key : oldest->keys) {
     const auto it = s_.features.find(key);
     if (it == s_.features.end()) continue;

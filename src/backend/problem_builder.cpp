@@ -63,12 +63,20 @@ void FeatureFactors(const Feature& feature, ModuleState& mod, const PoseManifold
   }
 }
 
-void AddZeroVelocityFactor(const EstimatorState& s, Frame* frame, std::vector<FactorSpec>* out) {
-  if (!s.config.backend.zupt || !frame->at_rest) return;
-  out->push_back({std::make_unique<ZeroVelocityFactor>(s.config.backend.zupt_velocity_sigma),
+void AddRestFactors(const EstimatorState& s, Frame* frame, Frame* next,
+                    std::vector<FactorSpec>* out) {
+  const BackendOptions& b = s.config.backend;
+  if (!b.zupt || !frame->at_rest) return;
+  out->push_back({std::make_unique<ZeroVelocityFactor>(b.zupt_velocity_sigma),
                   nullptr,
                   {frame->speed_bias},
                   {nullptr}});
+  if (next && next->at_rest && next->rest_period == frame->rest_period) {
+    out->push_back({std::make_unique<NoMotionFactor>(b.zupt_position_sigma, b.zupt_rotation_sigma),
+                    nullptr,
+                    {frame->pose, next->pose},
+                    {&s.pose_manifold, &s.pose_manifold}});
+  }
 }
 
 void ProblemBuilder::Solve() {
@@ -82,7 +90,10 @@ void ProblemBuilder::Solve() {
                      {a.pose, a.speed_bias, b.pose, b.speed_bias},
                      {}});
   }
-  for (const auto& f : s_.window) AddZeroVelocityFactor(s_, f.get(), &specs);
+  for (std::size_t i = 0; i < s_.window.size(); ++i) {
+    AddRestFactors(s_, s_.window[i].get(),
+                   i + 1 < s_.window.size() ? s_.window[i + 1].get() : nullptr, &specs);
+  }
   s_.last_active_features = 0;
   for (auto& [key, feature] : s_.features) {
     feature.active = feature.has_depth &&

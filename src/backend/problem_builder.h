@@ -25,9 +25,11 @@ struct FactorSpec {
 void FeatureFactors(const Feature& feature, ModuleState& mod, const PoseManifold* pose_manifold,
                     double depth_gate_m, std::vector<FactorSpec>* out);
 
-/// The zero-velocity factor of a window state at rest (backend.zupt; docs/BACKEND.md, "Rest"),
-/// in the solve and in the marginalization of the oldest frame; nothing for other states.
-void AddZeroVelocityFactor(const EstimatorState& s, Frame* frame, std::vector<FactorSpec>* out);
+/// The factors of a window state at rest (backend.zupt; docs/BACKEND.md, "Rest"): zero velocity,
+/// and no motion to its window successor `next` (may be null) in the same rest period; in the
+/// solve and in the marginalization of the oldest frame. Nothing for a state not at rest.
+void AddRestFactors(const EstimatorState& s, Frame* frame, Frame* next,
+                    std::vector<FactorSpec>* out);
 
 /// Builds and solves the window's problem (OpenVINS' Updater, VINS-Mono's optimization): IMU,
 /// visual and prior factors over a fixed block layout, the calibration blocks freed by their

@@ -82,7 +82,8 @@ RestCheck CheckRest(const EstimatorState& s, std::int64_t t_ns) {
   }
   r.imu_still =
       r.imu_covered && r.accel_deviation <= opt.rest_max_accel_deviation &&
-      r.gyro_deviation <= opt.rest_max_gyro_deviation && r.mean_gyro.norm() <= opt.init_max_gyro_bias &&
+      r.gyro_deviation <= opt.rest_max_gyro_deviation &&
+      r.mean_gyro.norm() <= opt.init_max_gyro_bias &&
       std::abs(r.mean_accel.norm() - s.rig.imu.gravity_magnitude) <= opt.rest_max_gravity_error;
 
   // Cameras: the newest frame at or before t_ns against the latest one at least half the rest

@@ -21,8 +21,8 @@ struct RestCheck {
   /// mean (m/s^2).
   double accel_deviation = 0.0;
   double gyro_deviation = 0.0;  ///< rad/s, the same for the angular rate
-  int voting_cameras = 0;  ///< cameras with enough features shared across the window
-  int moving_cameras = 0;  ///< voters whose median feature displacement is above the bound
+  int voting_cameras = 0;       ///< cameras with enough features shared across the window
+  int moving_cameras = 0;       ///< voters whose median feature displacement is above the bound
   /// Largest median feature displacement among the voters (px; spans longer than the rest
   /// window scaled to one window).
   double max_disparity_px = 0.0;

@@ -104,6 +104,8 @@ const std::vector<Field<BackendOptions>>& BackendFields() {
       {"static_init", &B::static_init, ""},
       {"zupt", &B::zupt, ""},
       {"zupt_velocity_sigma", &B::zupt_velocity_sigma, "m/s"},
+      {"zupt_position_sigma", &B::zupt_position_sigma, "m"},
+      {"zupt_rotation_sigma", &B::zupt_rotation_sigma, "rad"},
       {"feature_sigma_px", &B::feature_sigma_px, "px"},
       {"min_depth_m", &B::min_depth_m, "m"},
       {"max_depth_m", &B::max_depth_m, "m"},
@@ -308,6 +310,8 @@ void ValidateEstimatorConfig(const EstimatorConfig& config) {
   check.NonNegative("backend.rest_max_disparity_px", b.rest_max_disparity_px);
   check.AtLeast("backend.rest_min_features", b.rest_min_features, 1);
   check.Positive("backend.zupt_velocity_sigma", b.zupt_velocity_sigma);
+  check.Positive("backend.zupt_position_sigma", b.zupt_position_sigma);
+  check.Positive("backend.zupt_rotation_sigma", b.zupt_rotation_sigma);
   check.Positive("backend.feature_sigma_px", b.feature_sigma_px);
   check.Positive("backend.min_depth_m", b.min_depth_m);
   check.Positive("backend.max_depth_m", b.max_depth_m);

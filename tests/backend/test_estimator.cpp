@@ -802,7 +802,11 @@ TEST(Estimator, InitializationReportNamesTheFailingCheck) {
   Scenario sc = NoiseFree();
   sc.mono_only = true;
   sc.duration_s = 4.0;
-  const RunResult good = Simulate(sc);
+  // The dynamic path's report: at rest the static path would start from the IMU alone,
+  // whatever the extrinsic (and the rotated rig would then fail and reset).
+  EstimatorConfig config = TestConfig();
+  config.backend.static_init = false;
+  const RunResult good = Simulate(sc, config);
   EXPECT_EQ(good.stats.initializations, 1);
   ASSERT_EQ(good.init_report.cameras.size(), 1u);
   sc.estimator_rig = [](RigConfig rig) {
@@ -812,7 +816,7 @@ TEST(Estimator, InitializationReportNamesTheFailingCheck) {
         rig.modules[0].T_imu_cam;
     return rig;
   };
-  const RunResult bad = Simulate(sc);
+  const RunResult bad = Simulate(sc, config);
   ASSERT_EQ(bad.init_report.cameras.size(), 1u);
   const InitializationReport::Camera& c = bad.init_report.cameras[0];
   EXPECT_EQ(c.id, "side");

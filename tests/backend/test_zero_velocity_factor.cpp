@@ -8,6 +8,8 @@
 #include "backend_test_utils.h"
 #include "vinsm/backend/factors/zero_velocity_factor.h"
 #include "vinsm/core/error.h"
+#include "vinsm/core/geometry.h"
+#include "vinsm/imu/pose_manifold.h"
 
 namespace vinsm::backend {
 namespace {
@@ -72,6 +74,67 @@ TEST(ZeroVelocityFactor, JacobianMatchesNumericAndTheCheckRejectsAWrongOne) {
 TEST(ZeroVelocityFactor, ConstructorRejectsNonPositiveSigma) {
   for (const double bad : {0.0, -0.01, std::numeric_limits<double>::quiet_NaN()}) {
     EXPECT_THROW(ZeroVelocityFactor{bad}, Error) << bad;
+  }
+}
+
+// NoMotionFactor with the rotation rows of one Jacobian transposed: the check must fail.
+class TransposedNoMotion : public ceres::SizedCostFunction<6, 7, 7> {
+ public:
+  explicit TransposedNoMotion(const NoMotionFactor& inner) : inner_(inner) {}
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    if (!inner_.Evaluate(parameters, residuals, jacobians)) return false;
+    if (jacobians && jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 6, 7, Eigen::RowMajor>> J(jacobians[0]);
+      const Eigen::Matrix<double, 3, 4> rot = J.block<3, 4>(3, 3);
+      J.block<3, 4>(3, 3) = -rot;
+    }
+    return true;
+  }
+
+ private:
+  const NoMotionFactor& inner_;
+};
+
+TEST(NoMotionFactor, ResidualIsWhitenedRelativePose) {
+  std::mt19937 rng(23);
+  const NoMotionFactor f(0.002, 0.004);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Pose3 Ti(ExpSO3(testing::RandomVec(rng, 1.0)), testing::RandomVec(rng, 2.0));
+    const Pose3 Tj = testing::Perturb(Ti, rng, 0.01, 0.02);
+    testing::PoseBlock bi = testing::ToBlock(Ti), bj = testing::ToBlock(Tj);
+    const double* params[] = {bi.data(), bj.data()};
+    Eigen::Matrix<double, 6, 1> r;
+    ASSERT_TRUE(f.Evaluate(params, r.data(), nullptr));
+    EXPECT_LT((r.head<3>() - (Tj.p - Ti.p) / 0.002).norm(), 1e-9) << trial;
+    EXPECT_LT((r.tail<3>() - LogSO3(Ti.q.conjugate() * Tj.q) / 0.004).norm(), 1e-9) << trial;
+    const double* same[] = {bi.data(), bi.data()};
+    ASSERT_TRUE(f.Evaluate(same, r.data(), nullptr));
+    EXPECT_LT(r.norm(), 1e-12) << trial;
+  }
+}
+
+TEST(NoMotionFactor, JacobiansMatchNumericAndTheCheckRejectsAWrongOne) {
+  std::mt19937 rng(29);
+  const PoseManifold manifold;
+  for (int trial = 0; trial < 20; ++trial) {
+    const NoMotionFactor f(0.001 * (trial + 1), 0.002 * (trial + 1));
+    const Pose3 Ti(ExpSO3(testing::RandomVec(rng, 1.0)), testing::RandomVec(rng, 2.0));
+    // Near each other (the use at rest) and, for the exact Jr^-1 terms, far apart.
+    const Pose3 Tj = testing::Perturb(Ti, rng, trial < 10 ? 0.005 : 0.5, trial < 10 ? 0.01 : 0.8);
+    testing::PoseBlock bi = testing::ToBlock(Ti), bj = testing::ToBlock(Tj);
+    EXPECT_TRUE(JacobiansMatchNumeric(f, {bi.data(), bj.data()}, {&manifold, &manifold}, 1e-5))
+        << trial;
+    EXPECT_FALSE(JacobiansMatchNumeric(TransposedNoMotion(f), {bi.data(), bj.data()},
+                                       {&manifold, &manifold}, 1e-5))
+        << trial;
+  }
+}
+
+TEST(NoMotionFactor, ConstructorRejectsNonPositiveSigmas) {
+  for (const double bad : {0.0, -0.01, std::numeric_limits<double>::quiet_NaN()}) {
+    EXPECT_THROW(NoMotionFactor(bad, 0.002), Error) << bad;
+    EXPECT_THROW(NoMotionFactor(0.002, bad), Error) << bad;
   }
 }
 

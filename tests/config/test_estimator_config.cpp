@@ -69,6 +69,8 @@ void ExpectEqual(const EstimatorConfig& a, const EstimatorConfig& b) {
   EXPECT_EQ(x.static_init, y.static_init);
   EXPECT_EQ(x.zupt, y.zupt);
   EXPECT_EQ(x.zupt_velocity_sigma, y.zupt_velocity_sigma);
+  EXPECT_EQ(x.zupt_position_sigma, y.zupt_position_sigma);
+  EXPECT_EQ(x.zupt_rotation_sigma, y.zupt_rotation_sigma);
   EXPECT_EQ(x.feature_sigma_px, y.feature_sigma_px);
   EXPECT_EQ(x.min_depth_m, y.min_depth_m);
   EXPECT_EQ(x.max_depth_m, y.max_depth_m);
@@ -148,6 +150,8 @@ EstimatorConfig RandomConfig(unsigned seed) {
   c.backend.static_init = false;
   c.backend.zupt = false;
   c.backend.zupt_velocity_sigma *= 1.0 + u(rng);
+  c.backend.zupt_position_sigma *= 1.0 + u(rng);
+  c.backend.zupt_rotation_sigma *= 1.0 + u(rng);
   c.backend.feature_sigma_px *= 1.0 + u(rng);
   c.backend.min_depth_m *= 1.0 + u(rng);
   c.backend.max_depth_m = 40.0 + 10.0 * u(rng);

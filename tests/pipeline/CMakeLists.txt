@@ -1,6 +1,6 @@
 vinsm_add_test(test_pipeline SOURCES test_wall_inspection.cpp test_vio_end_to_end.cpp
                test_imu_rate_output.cpp
-               test_run_cli.cpp test_tracks_run.cpp test_bounded_stats.cpp)
+               test_run_cli.cpp test_tracks_run.cpp test_bounded_stats.cpp test_rest_move.cpp)
 add_dependencies(test_pipeline vinsm_cli)
 
 # The concurrent pipeline, in its own (small) executable with the ctest label `tsan`, so a

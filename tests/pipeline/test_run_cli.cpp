@@ -84,7 +84,7 @@ std::vector<FrameRow> ReadFrames(const std::string& path) {
 
 // The integer after `"key": ` following `"module"` in summary.json.
 int CameraCount(const std::string& summary, const std::string& module, const std::string& key) {
-  const std::size_t at = summary.find("\"" + module + "\"");
+  const std::size_t at = summary.find("\"" + module + "\": {");
   const std::size_t k = summary.find("\"" + key + "\": ", at);
   if (at == std::string::npos || k == std::string::npos) return -1;
   return std::stoi(summary.substr(k + key.size() + 4));
@@ -189,7 +189,7 @@ TEST_F(RunCli, PlainProgressLinesAndFramesCsvWithoutTerminal) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err.find('\r'), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find('\x1b'), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("info: initialized at"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("info: initialized (static) at"), std::string::npos) << r.err;
   int progress_lines = 0;
   for (const std::string& line : Lines(r.err)) {
     if (StartsWith(line, "t = ")) {
@@ -364,7 +364,16 @@ trajectory:
   ASSERT_NE(at, std::string::npos) << rig;
   rig.replace(at, facing_front.size(), "      - [1, 0, 0, 0.1]\n      - [0, 0, 1, 0]\n");
   std::ofstream(dir + "/rig_90deg_off.yaml") << rig;
-  const std::string run = "run --rig " + dir + "/rig_90deg_off.yaml --dataset " + dir + "/data";
+  // The dynamic initializer's checks catch the wrong extrinsic; the static path (the phone
+  // rests for 1 s) starts from the IMU alone and would not (docs/BACKEND.md, "Known limits").
+  std::string config = ReadFile(dir + "/data/estimator.yaml");
+  const std::string static_init = "  static_init: true\n";
+  const std::size_t key = config.find(static_init);
+  ASSERT_NE(key, std::string::npos) << config;
+  config.replace(key, static_init.size(), "  static_init: false\n");
+  std::ofstream(dir + "/dynamic_init.yaml") << config;
+  const std::string run = "run --rig " + dir + "/rig_90deg_off.yaml --config " + dir +
+                          "/dynamic_init.yaml --dataset " + dir + "/data";
 
   const std::regex glog_line(R"((^|\n)[IWEF]\d{4,8} \d\d:\d\d:\d\d\.\d{6} +\d+ [^ ]+:\d+\])");
   const Output r = RunVinsmSplit(run + " --out " + dir + "/normal", dir + "/normal");

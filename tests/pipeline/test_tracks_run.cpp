@@ -210,13 +210,23 @@ TEST(TracksRun, MonocularIdealTracksOfARealFlightInitializeAndTrack) {
   ASSERT_GT(estimate.size(), 150u);
   EvalOptions eval;
   eval.alignment = AlignmentType::kPosYaw;
-  const double ate = EvaluateTrajectories(truth, estimate, eval).ape.stats.rmse;
+  const Evaluation evaluation = EvaluateTrajectories(truth, estimate, eval);
+  const double ate = evaluation.ape.stats.rmse;
   EXPECT_LT(ate, 0.15);
+  // The platform rests for the first ~4.5 s of the IMU (3.5 s of the ground truth): the static
+  // initialization starts at once, before the motion (issue 19; until then the first pose came
+  // 20.9 s into the data, 17 s after the motion onset).
+  const StartTimes& start = evaluation.start;
+  EXPECT_LT(start.FirstPoseFromMotion(), 1.0);
+  EXPECT_LT(start.FirstPoseFromStart(), 1.5);
   const std::string summary = ReadFile(dir + "/out/summary.json");
   EXPECT_NE(summary.find("\"initializations\": 1"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"resets\": 0"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"path\": \"static\""), std::string::npos) << summary;
   std::cout << "V1_02_medium 30 s, ideal mono tracks (25/frame): " << estimate.size()
-            << " poses, ATE " << ate << " m\n";
+            << " poses, ATE " << ate << " m, first pose " << start.FirstPoseFromStart()
+            << " s after the data start, " << start.FirstPoseFromMotion()
+            << " s from the motion onset\n";
 }
 
 }  // namespace

@@ -111,6 +111,11 @@ struct BackendOptions {
   /// Zero-velocity update: a factor v = 0 on every window state at rest (OpenVINS' ZUPT).
   bool zupt = true;
   double zupt_velocity_sigma = 0.01;  ///< m/s
+  /// ... and a no-motion factor (relative pose identity) between consecutive window states of
+  /// one rest period: across the long IMU intervals left at rest, v = 0 at both ends does not
+  /// hold the position.
+  double zupt_position_sigma = 0.002;  ///< m
+  double zupt_rotation_sigma = 0.002;  ///< rad
 
   double feature_sigma_px = 1.5;  ///< feature standard deviation (px at the focal; VINS-Mono)
   double min_depth_m = 0.1;       ///< depth range of a triangulated / measured feature (m)
