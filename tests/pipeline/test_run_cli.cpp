@@ -232,9 +232,11 @@ TEST_F(RunCli, QuietPrintsOnlyTheSummary) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(r.err.empty()) << r.err;
   const std::vector<std::string> lines = Lines(r.out);
-  ASSERT_EQ(lines.size(), 5u) << r.out;  // totals, table header, one row per camera
+  // Totals, the first initialization, table header, one row per camera.
+  ASSERT_EQ(lines.size(), 6u) << r.out;
   EXPECT_NE(lines[0].find("poses"), std::string::npos) << r.out;
-  EXPECT_TRUE(StartsWith(lines[1], "module")) << r.out;
+  EXPECT_TRUE(StartsWith(lines[1], "first initialization: ")) << r.out;
+  EXPECT_TRUE(StartsWith(lines[2], "module")) << r.out;
   const std::vector<FrameRow> rows = ReadFrames(out + "/frames.csv");
   ASSERT_FALSE(rows.empty());
   const auto [lo, hi] =
