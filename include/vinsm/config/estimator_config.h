@@ -101,7 +101,7 @@ struct BackendOptions {
   double rest_window_s = 0.5;             ///< s
   double rest_filter_s = 0.05;            ///< s
   double rest_max_accel_deviation = 0.5;  ///< m/s^2
-  double rest_max_gyro_deviation = 0.05;  ///< rad/s
+  double rest_max_gyro_deviation = 0.08;  ///< rad/s
   double rest_max_gravity_error = 0.5;  ///< m/s^2
   double rest_max_disparity_px = 1.0;   ///< px at the camera focal
   int rest_min_features = 10;
