@@ -219,7 +219,8 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
     // Motion seen over the rest window may have begun anywhere in it: the states there lose
     // their zero-velocity factor. The check passes for ~0.1 s after a smooth start (the IMU
     // block means and the features take that long to show it), and a factor v = 0 on those
-    // states pulled a noise-free estimate 13 mm off the truth.
+    // states pulled a noise-free estimate 11 mm off the truth. (The new frame is not at rest
+    // when motion is seen, so last_state_at_rest stays right.)
     if (rest.MotionSeen()) {
       for (const auto& f : s.window) {
         if (f->at_rest && f->t_ns >= frame->t_ns - SecToNs(s.config.backend.rest_window_s)) {
@@ -229,7 +230,6 @@ void Estimator::Impl::ProcessFrame(const FrameMeasurement& m, WindowSolve solve)
         }
       }
     }
-    s.last_state_at_rest = frame->at_rest;
   }
 
   if (!s.initialized) {

@@ -84,6 +84,23 @@ struct Frame {
   }
 };
 
+/// Calls fn(xy_a, xy_b) for every feature in both frames' `own` lists (sorted by id), in id
+/// order: the parallax of IsKeyframe and of the initializer, the displacement of CheckRest.
+template <typename Fn>
+void ForEachSharedFeature(const Frame& a, const Frame& b, Fn&& fn) {
+  for (auto i = a.own.begin(), j = b.own.begin(); i != a.own.end() && j != b.own.end();) {
+    if (i->first < j->first) {
+      ++i;
+    } else if (j->first < i->first) {
+      ++j;
+    } else {
+      fn(i->second, j->second);
+      ++i;
+      ++j;
+    }
+  }
+}
+
 /// One camera module's calibration blocks (estimated online when enabled) and weights.
 struct ModuleState {
   ModuleCalib calib;

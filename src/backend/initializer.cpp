@@ -21,22 +21,12 @@ namespace {
 
 std::pair<int, double> SharedParallax(const Frame& a_frame, const Frame& b_frame) {
   // Mean parallax of the features two frames share (as IsKeyframe measures it), in degrees.
-  const auto& a = a_frame.own;
-  const auto& b = b_frame.own;
   double sum = 0.0;
   int common = 0;
-  for (auto i = a.begin(), j = b.begin(); i != a.end() && j != b.end();) {
-    if (i->first < j->first) {
-      ++i;
-    } else if (j->first < i->first) {
-      ++j;
-    } else {
-      sum += (i->second - j->second).norm();
-      ++common;
-      ++i;
-      ++j;
-    }
-  }
+  ForEachSharedFeature(a_frame, b_frame, [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    sum += (a - b).norm();
+    ++common;
+  });
   return {common, common > 0 ? std::atan(sum / common) * 180.0 / M_PI : 0.0};
 }
 

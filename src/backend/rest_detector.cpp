@@ -14,17 +14,9 @@ namespace {
 double MedianDisplacement(const Frame& a, const Frame& b, int min_features,
                           std::vector<double>* scratch) {
   scratch->clear();
-  for (auto i = a.own.begin(), j = b.own.begin(); i != a.own.end() && j != b.own.end();) {
-    if (i->first < j->first) {
-      ++i;
-    } else if (j->first < i->first) {
-      ++j;
-    } else {
-      scratch->push_back((i->second - j->second).norm());
-      ++i;
-      ++j;
-    }
-  }
+  ForEachSharedFeature(a, b, [&](const Eigen::Vector2d& x, const Eigen::Vector2d& y) {
+    scratch->push_back((x - y).norm());
+  });
   if (static_cast<int>(scratch->size()) < min_features || scratch->empty()) return -1.0;
   const auto mid = scratch->begin() + static_cast<std::ptrdiff_t>(scratch->size() / 2);
   std::nth_element(scratch->begin(), mid, scratch->end());

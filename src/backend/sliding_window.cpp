@@ -82,20 +82,10 @@ bool SlidingWindow::IsKeyframe(const Frame& frame) const {
   // angles to first order and comparable between cameras of different focal lengths.
   double sum = 0.0;
   int common = 0;
-  auto a = frame.own.begin();
-  auto b = prev->own.begin();
-  while (a != frame.own.end() && b != prev->own.end()) {
-    if (a->first < b->first) {
-      ++a;
-    } else if (b->first < a->first) {
-      ++b;
-    } else {
-      sum += (a->second - b->second).norm();
-      ++common;
-      ++a;
-      ++b;
-    }
-  }
+  ForEachSharedFeature(frame, *prev, [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    sum += (a - b).norm();
+    ++common;
+  });
   if (common < s_.config.backend.keyframe_min_tracked) return true;
   return std::atan(sum / common) >= s_.config.backend.keyframe_parallax_deg * M_PI / 180.0;
 }
